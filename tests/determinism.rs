@@ -250,6 +250,64 @@ fn integrator_steps_do_not_allocate() {
     }
 }
 
+/// Heap allocations of a whole `run::run` (preparation excluded) of `duration` seconds,
+/// called from this test thread (outside every pool), with the history written to a CSV
+/// file every step.
+fn allocations_of_run(integrator: &str, duration: f64, dir: &Path) -> (u64, u64) {
+    let text = scene_text(integrator, duration).replace("history_every: 2", "history_every: 1");
+    let reg = ldpm::registry().unwrap();
+    let file = Scene::parse(&text, "<alloc>", &reg).unwrap_or_else(|e| panic!("{e}"));
+    let scene = Scene::compile(
+        file,
+        &text,
+        "<alloc>",
+        Path::new("alloc.ron"),
+        Path::new("tests"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let p = run::prepare(scene).unwrap_or_else(|e| panic!("{}", e.1));
+    let opts = RunOptions {
+        out_dir: Some(dir.to_path_buf()),
+        ..Default::default()
+    };
+    let a0 = ALLOCATIONS.load(Ordering::SeqCst);
+    let s = run::run(p, &opts);
+    let n = ALLOCATIONS.load(Ordering::SeqCst) - a0;
+    assert_eq!(s.status, Status::Completed, "{integrator}: {}", s.message);
+    let csv = std::fs::read_to_string(dir.join("history.csv")).unwrap();
+    assert_eq!(
+        csv.lines().count() as u64,
+        s.steps + 2,
+        "header, row 0, a row per step"
+    );
+    (n, s.steps)
+}
+
+#[test]
+fn run_loop_does_not_allocate_per_step() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = std::env::temp_dir().join(format!("ldpm-alloc-{}", std::process::id()));
+    for integrator in [CD, GC] {
+        // Warm-up: the global pool starts and its threads set up their locals.
+        allocations_of_run(integrator, 1e-6, &dir);
+        let (a_short, n_short) = allocations_of_run(integrator, 1e-6, &dir);
+        let (a_long, n_long) = allocations_of_run(integrator, 3e-6, &dir);
+        assert!(n_long > n_short + 5);
+        let extra = a_long as i64 - a_short as i64;
+        println!(
+            "{integrator}: run of {n_short} steps {a_short} allocations, of {n_long} steps {a_long}: {extra} for the {} extra steps",
+            n_long - n_short
+        );
+        assert_eq!(
+            extra,
+            0,
+            "{integrator}: the {} extra steps of the run loop (CSV row each step) allocated {extra} times",
+            n_long - n_short
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn serial_path_steps_do_not_allocate() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());

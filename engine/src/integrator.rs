@@ -184,6 +184,7 @@ impl State {
 }
 
 /// One subdomain and its state, as an integrator exposes it.
+#[derive(Clone, Copy)]
 pub struct Part<'a> {
     /// Name for messages ("whole", "S", "L").
     pub name: &'static str,
@@ -191,6 +192,74 @@ pub struct Part<'a> {
     pub domain: &'a Domain,
     /// Its state.
     pub state: &'a State,
+}
+
+/// The parts of an integrator, held inline for one or two parts so that reading them in
+/// the step loop allocates nothing; an integrator with more parts returns [`Parts::Many`].
+/// Dereferences to `[Part]`.
+#[derive(Clone, Default)]
+pub enum Parts<'a> {
+    /// No parts (before [`Integrator::setup`]).
+    #[default]
+    Empty,
+    /// One domain (single-step integrators).
+    One([Part<'a>; 1]),
+    /// Two domains (S and L of a two-domain multi-time-step integrator).
+    Two([Part<'a>; 2]),
+    /// Any number of domains (allocates; for integrators with more than two).
+    Many(Vec<Part<'a>>),
+}
+
+impl<'a> std::ops::Deref for Parts<'a> {
+    type Target = [Part<'a>];
+    fn deref(&self) -> &[Part<'a>] {
+        match self {
+            Parts::Empty => &[],
+            Parts::One(p) => p,
+            Parts::Two(p) => p,
+            Parts::Many(p) => p,
+        }
+    }
+}
+
+impl<'a> From<Vec<Part<'a>>> for Parts<'a> {
+    fn from(v: Vec<Part<'a>>) -> Self {
+        Parts::Many(v)
+    }
+}
+
+impl<'a> IntoIterator for Parts<'a> {
+    type Item = Part<'a>;
+    type IntoIter = PartsIter<'a>;
+    fn into_iter(self) -> PartsIter<'a> {
+        PartsIter {
+            parts: self,
+            next: 0,
+        }
+    }
+}
+
+impl<'a, 'b> IntoIterator for &'b Parts<'a> {
+    type Item = &'b Part<'a>;
+    type IntoIter = std::slice::Iter<'b, Part<'a>>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.iter()
+    }
+}
+
+/// Iterator over [`Parts`] by value.
+pub struct PartsIter<'a> {
+    parts: Parts<'a>,
+    next: usize,
+}
+
+impl<'a> Iterator for PartsIter<'a> {
+    type Item = Part<'a>;
+    fn next(&mut self) -> Option<Part<'a>> {
+        let p = self.parts.get(self.next).copied();
+        self.next += 1;
+        p
+    }
 }
 
 /// A step size an integrator uses on a domain, to be checked against its stable step.
@@ -227,8 +296,9 @@ pub trait Integrator: Send {
     fn setup(&mut self, model: &Model, partition: &Partition) -> Result<(), String>;
     /// Advance from time `t` to `t + macro_step()`.
     fn advance(&mut self, t: f64);
-    /// The domains and their states.
-    fn parts(&self) -> Vec<Part<'_>>;
+    /// The domains and their states (read after every step: must not allocate for one or
+    /// two parts).
+    fn parts(&self) -> Parts<'_>;
     /// The step sizes used on each part.
     fn step_uses(&self) -> Vec<StepUse>;
     /// Interface diagnostics (multi-domain integrators).

@@ -34,15 +34,16 @@ impl CsvWriter {
             .map_err(|e| format!("{}: write failed: {e}", self.path.display()))
     }
     /// Write one row of numbers (shortest round-trip representation).
+    /// Formats straight into the buffered file: no allocation.
     pub fn row(&mut self, values: &[f64]) -> Result<(), String> {
-        let mut s = String::with_capacity(values.len() * 24);
+        let mut r = Ok(());
         for (k, v) in values.iter().enumerate() {
-            if k > 0 {
-                s.push(',');
-            }
-            let _ = write!(s, "{v:e}");
+            let sep = if k > 0 { "," } else { "" };
+            r = r.and_then(|_| write!(self.out, "{sep}{v:e}"));
         }
-        self.line(&s)
+        r.and_then(|_| writeln!(self.out))
+            .and_then(|_| self.out.flush())
+            .map_err(|e| format!("{}: write failed: {e}", self.path.display()))
     }
 }
 

@@ -14,7 +14,7 @@
 //! 1/(1 − (Δt/Δt_crit)²) of the energy put in (E_kin*(0) + W_ext + W_iface); an unstable one
 //! grows it exponentially past `health.max_energy_ratio`.
 
-use crate::integrator::{Integrator, Part, Partition, SplitContext};
+use crate::integrator::{Integrator, Part, Partition, Parts, SplitContext};
 use crate::model::Model;
 use crate::output::{self, CsvWriter, PvdSeries};
 use crate::scenario::{MonitorKind, ResolvedMonitor, Scene};
@@ -311,8 +311,8 @@ impl Integrator for NoIntegrator {
         Err("no integrator".into())
     }
     fn advance(&mut self, _: f64) {}
-    fn parts(&self) -> Vec<Part<'_>> {
-        Vec::new()
+    fn parts(&self) -> Parts<'_> {
+        Parts::Empty
     }
     fn step_uses(&self) -> Vec<crate::integrator::StepUse> {
         Vec::new()
@@ -533,7 +533,19 @@ impl Snapshots {
 }
 
 /// Run a prepared scene to its end or to its first failure.
+///
+/// The step loop runs on a thread of the current rayon pool (the global pool when called
+/// from outside any pool): parallel force assembly started from a pool thread queues its
+/// jobs on that thread's own deque, so the loop allocates nothing per step.
 pub fn run(prep: Prepared, opts: &RunOptions) -> Summary {
+    if rayon::current_thread_index().is_some() {
+        run_on_pool_thread(prep, opts)
+    } else {
+        rayon::scope(|_| run_on_pool_thread(prep, opts))
+    }
+}
+
+fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
     let Prepared {
         scene,
         mut integrator,
@@ -681,6 +693,9 @@ pub fn run(prep: Prepared, opts: &RunOptions) -> Summary {
     let mut stopped: Option<(Status, String)> = None;
     let mut step: u64 = 0;
     let mut t = 0.0;
+    // One history row, reused: the step loop allocates nothing (only `keep_history` copies
+    // rows, and snapshots build their files).
+    let mut row: Vec<f64> = Vec::with_capacity(cols.len());
     let record = |step: u64,
                   t: f64,
                   parts: &[Part<'_>],
@@ -689,10 +704,11 @@ pub fn run(prep: Prepared, opts: &RunOptions) -> Summary {
                   csv: &mut Option<CsvWriter>,
                   kept: &mut Option<History>,
                   mon_stats: &mut [MonitorStats],
-                  peak_abs: &mut [f64]|
+                  peak_abs: &mut [f64],
+                  row: &mut Vec<f64>|
      -> Result<(), String> {
         let tt = totals(parts);
-        let mut row = Vec::with_capacity(16 + taps_list.len());
+        row.clear();
         let es = stored(parts);
         row.extend([
             t,
@@ -722,10 +738,10 @@ pub fn run(prep: Prepared, opts: &RunOptions) -> Summary {
             row.push(v);
         }
         if let Some(w) = csv {
-            w.row(&row)?;
+            w.row(row)?;
         }
         if let Some(h) = kept {
-            h.rows.push(row);
+            h.rows.push(row.clone());
         }
         Ok(())
     };
@@ -741,6 +757,7 @@ pub fn run(prep: Prepared, opts: &RunOptions) -> Summary {
             &mut kept,
             &mut mon_stats,
             &mut peak_abs,
+            &mut row,
         ) {
             stopped = Some((Status::Error, e));
         }
@@ -836,6 +853,7 @@ pub fn run(prep: Prepared, opts: &RunOptions) -> Summary {
                 &mut kept,
                 &mut mon_stats,
                 &mut peak_abs,
+                &mut row,
             ) {
                 stopped = Some((Status::Error, e));
             }

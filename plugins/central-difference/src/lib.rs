@@ -5,7 +5,7 @@
 //! One domain holds the whole model; the splitter's partition is ignored.
 
 use ldpm_engine::explicit;
-use ldpm_engine::integrator::{Integrator, Part, Partition, State, StepUse};
+use ldpm_engine::integrator::{Integrator, Part, Partition, Parts, State, StepUse};
 use ldpm_engine::model::{Domain, Model};
 use ldpm_engine::registry::{ParamDoc, Plugin};
 use serde::Deserialize;
@@ -80,15 +80,15 @@ impl Integrator for CentralDifference {
         let (d, s) = self.run.as_mut().expect("setup before advance");
         explicit::step(d, s, t, self.damping);
     }
-    fn parts(&self) -> Vec<Part<'_>> {
-        self.run
-            .iter()
-            .map(|(d, s)| Part {
+    fn parts(&self) -> Parts<'_> {
+        match &self.run {
+            Some((d, s)) => Parts::One([Part {
                 name: "whole",
                 domain: d,
                 state: s,
-            })
-            .collect()
+            }]),
+            None => Parts::Empty,
+        }
     }
     fn step_uses(&self) -> Vec<StepUse> {
         vec![StepUse {

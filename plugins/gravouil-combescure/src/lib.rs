@@ -47,7 +47,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use ldpm_engine::explicit;
-use ldpm_engine::integrator::{Integrator, InterfaceReport, Part, Partition, State, StepUse};
+use ldpm_engine::integrator::{
+    Integrator, InterfaceReport, Part, Partition, Parts, State, StepUse,
+};
 use ldpm_engine::model::{Domain, Model};
 use ldpm_engine::registry::{ParamDoc, Plugin};
 use ldpm_engine::stability;
@@ -613,24 +615,26 @@ impl Integrator for GravouilCombescure {
         link.max_drift = link.max_drift.max(drift);
     }
 
-    fn parts(&self) -> Vec<Part<'_>> {
+    fn parts(&self) -> Parts<'_> {
         let Some(r) = &self.run else {
-            return Vec::new();
+            return Parts::Empty;
         };
-        let mut v = Vec::with_capacity(2);
-        if let Some(s) = &r.s {
-            v.push(Part {
-                name: "S",
-                domain: &s.domain,
-                state: &s.state,
-            });
-        }
-        v.push(Part {
+        let l = Part {
             name: "L",
             domain: &r.l.domain,
             state: &r.l.state,
-        });
-        v
+        };
+        match &r.s {
+            Some(s) => Parts::Two([
+                Part {
+                    name: "S",
+                    domain: &s.domain,
+                    state: &s.state,
+                },
+                l,
+            ]),
+            None => Parts::One([l]),
+        }
     }
 
     fn step_uses(&self) -> Vec<StepUse> {
