@@ -139,6 +139,13 @@ pub fn check_text(prep: &Prepared) -> String {
         nl,
         info.as_ref().map_or(0, |i| i.interface.len())
     );
+    if prep.closed_over_tets > 0 {
+        let _ = writeln!(
+            s,
+            "  {} facets moved into S so that no tet is split between S and L (its volumetric strain needs all four nodes)",
+            prep.closed_over_tets
+        );
+    }
     if ns > 0 {
         let f = ns as f64 / (ns + nl) as f64;
         let mr = (prep.integrator.macro_step() / prep.integrator.fine_step()).round();

@@ -290,8 +290,14 @@ fn run_loop_does_not_allocate_per_step() {
     for integrator in [CD, GC] {
         // Warm-up: the global pool starts and its threads set up their locals.
         allocations_of_run(integrator, 1e-6, &dir);
-        let (a_short, n_short) = allocations_of_run(integrator, 1e-6, &dir);
-        let (a_long, n_long) = allocations_of_run(integrator, 3e-6, &dir);
+        // The test harness may allocate meanwhile (it starts the thread of the next test,
+        // which then waits for the lock): that only adds, so the fewest of three runs counts.
+        let fewest = |duration: f64| {
+            let runs = [0; 3].map(|_| allocations_of_run(integrator, duration, &dir));
+            (runs.iter().map(|r| r.0).min().unwrap(), runs[0].1)
+        };
+        let (a_short, n_short) = fewest(1e-6);
+        let (a_long, n_long) = fewest(3e-6);
         assert!(n_long > n_short + 5);
         let extra = a_long as i64 - a_short as i64;
         println!(

@@ -7,15 +7,16 @@ use std::path::Path;
 
 #[test]
 fn suggested_ratio_is_capped_by_the_stable_step_of_l() {
-    // With this threshold the splitter suggests m = 7 from the local steps; after the mass
-    // split L's guaranteed step is 6.55e-7 s, so 7 dt = 7e-7 s would be refused.
+    // With this threshold the splitter suggests m = 7 from the local steps; after the tet
+    // closure and the mass split L's guaranteed step is 7.12e-7 s, and 7 dt would exceed
+    // 0.95 of it.
     let text = std::fs::read_to_string("scenarios/dogbone.ron")
         .unwrap()
         .replace(
             "ByStableStep(threshold: 4.5e-7)",
-            "ByStableStep(threshold: 6e-7)",
+            "ByStableStep(threshold: 5.8e-7)",
         );
-    assert!(text.contains("threshold: 6e-7"));
+    assert!(text.contains("threshold: 5.8e-7"));
     let reg = ldpm::registry().unwrap();
     let file = Scene::parse(&text, "dogbone", &reg).unwrap();
     let scene = Scene::compile(

@@ -1,6 +1,7 @@
 //! Time integrators and subdomain splitters: the traits, the partition a splitter returns,
 //! and the per-domain state an integrator advances.
 
+use crate::mesh::NO_TET;
 use crate::model::{Domain, Model};
 
 /// Which facets run with the short step: `in_s[k]` for model facet `k`.
@@ -29,6 +30,32 @@ pub struct PartitionInfo {
 }
 
 impl Partition {
+    /// Move into S every facet of a tet that has a facet in S, when a material reads the tet
+    /// volumetric strain ε_V: ε_V of a tet is computed from its four nodes, and a domain
+    /// holds a tet only if it holds all four, so a tet split between S and L would leave
+    /// its facets without ε_V (the LDPM tet's twelve facets cover its six edges, so a tet
+    /// whose facets are all in S has all its nodes in S). Returns the number of facets
+    /// moved. Nothing moves for a model without volumetric coupling.
+    pub fn close_over_tets(&mut self, model: &Model) -> usize {
+        if !model.needs_volumetric_strain() || self.in_s.len() != model.facets.len() {
+            return 0;
+        }
+        let mut tet_in_s = vec![false; model.tets.len()];
+        for (k, &t) in model.facets.tet.iter().enumerate() {
+            if t != NO_TET && self.in_s[k] {
+                tet_in_s[t as usize] = true;
+            }
+        }
+        let mut moved = 0;
+        for (k, &t) in model.facets.tet.iter().enumerate() {
+            if t != NO_TET && !self.in_s[k] && tet_in_s[t as usize] {
+                self.in_s[k] = true;
+                moved += 1;
+            }
+        }
+        moved
+    }
+
     /// Check the partition against the model and derive its particle sets.
     pub fn analyse(&self, model: &Model) -> Result<PartitionInfo, String> {
         let nf = model.facets.len();

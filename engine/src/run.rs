@@ -144,6 +144,9 @@ pub struct Summary {
     pub facets_s: usize,
     /// Facets in the long-step subdomain L (all with one subdomain).
     pub facets_l: usize,
+    /// Facets moved into S so that no tet is split between S and L
+    /// ([`Partition::close_over_tets`]); included in `facets_s`.
+    pub facets_closed_over_tets: usize,
     /// Interface energy: minus the work of the multipliers [J] (GC).
     pub interface_energy: f64,
     /// Ideal speedup 1/(f + (1 − f)/m) of the partition.
@@ -184,6 +187,7 @@ impl Summary {
             stable_steps: BTreeMap::new(),
             facets_s: 0,
             facets_l: 0,
+            facets_closed_over_tets: 0,
             interface_energy: 0.0,
             speedup_ideal: 1.0,
             out_dir: String::new(),
@@ -215,8 +219,10 @@ pub struct Prepared {
     pub integrator: Box<dyn Integrator>,
     /// Splitter name.
     pub splitter: String,
-    /// The partition used.
+    /// The partition used (the splitter's, closed over tets: [`Partition::close_over_tets`]).
     pub partition: Partition,
+    /// Facets the tet closure moved into S.
+    pub closed_over_tets: usize,
     /// Guaranteed stable step of each part, by part name.
     pub stable: Vec<(String, StableStep)>,
     /// Step used on each part [s], by part name.
@@ -244,7 +250,7 @@ pub fn prepare(mut scene: Scene) -> Result<Prepared, (Status, String)> {
     let ctx = SplitContext {
         dt: integrator.fine_step(),
     };
-    let (splitter_name, partition) = match &scene.file.splitter {
+    let (splitter_name, mut partition) = match &scene.file.splitter {
         Some(s) => (
             s.name.clone(),
             s.value
@@ -264,6 +270,7 @@ pub fn prepare(mut scene: Scene) -> Result<Prepared, (Status, String)> {
     partition
         .analyse(&scene.model)
         .map_err(|e| (Status::Error, e))?;
+    let closed_over_tets = partition.close_over_tets(&scene.model);
     integrator.setup(&scene.model, &partition).map_err(|e| {
         (
             Status::Error,
@@ -292,6 +299,7 @@ pub fn prepare(mut scene: Scene) -> Result<Prepared, (Status, String)> {
         integrator,
         splitter: splitter_name,
         partition,
+        closed_over_tets,
         stable,
         used,
         problems,
@@ -551,6 +559,7 @@ fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
         mut integrator,
         splitter,
         partition,
+        closed_over_tets,
         stable,
         used: _,
         problems,
@@ -574,6 +583,7 @@ fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
     let n_s = partition.in_s.iter().filter(|&&b| b).count();
     summary.facets_s = n_s;
     summary.facets_l = partition.in_s.len() - n_s;
+    summary.facets_closed_over_tets = closed_over_tets;
     let macro_dt = integrator.macro_step();
     let m_ratio = (macro_dt / integrator.fine_step()).round().max(1.0);
     let f = if partition.in_s.is_empty() {

@@ -76,8 +76,16 @@ pub fn scenario_file(name: &str) -> Scene {
     Scene::load(&path, &registry()).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The partition of the scene's splitter (all facets in L without one) at fine step `dt`.
+/// The partition of the scene's splitter (all facets in L without one) at fine step `dt`, as
+/// `ldpm run` forms it: closed over tets ([`Partition::close_over_tets`]).
 pub fn partition(scene: &Scene, dt: f64) -> Partition {
+    let mut p = splitter_partition(scene, dt);
+    p.close_over_tets(&scene.model);
+    p
+}
+
+/// The partition exactly as the scene's splitter returns it (not closed over tets).
+pub fn splitter_partition(scene: &Scene, dt: f64) -> Partition {
     match &scene.file.splitter {
         Some(s) => s.value.split(&scene.model, &SplitContext { dt }).unwrap(),
         None => Partition {
