@@ -316,13 +316,113 @@ impl DamageLattice {
     #[inline(always)]
     pub fn boundary(&self, eps_max: f64, omega: f64, st: f64, ht: f64) -> f64 {
         let s0 = self.strength(omega, st);
-        let hs = self.r_s * self.e0 / self.alpha;
-        let h0 = hs + (ht - hs) * (omega / FRAC_PI_2).powf(self.n_t);
         let over = eps_max - s0 / self.e0;
         if over > 0.0 {
+            let hs = self.r_s * self.e0 / self.alpha;
+            let h0 = hs + (ht - hs) * (omega / FRAC_PI_2).powf(self.n_t);
             s0 * (-h0 * over / s0).exp()
         } else {
             s0
+        }
+    }
+
+    /// The smallest strength over all coupling angles, min_ω σ0(ω) [Pa], for the tensile
+    /// strength `st`. With σ0 = 2σ_t'/f(ω), f = sin ω + √(c + (1 − c) sin²ω) and
+    /// c = 4α/r², r = σ_s/σ_t': f is largest at sin ω = 1 (f = 2) for c ≤ 2, and at
+    /// sin²ω = 1/(c − 1) (f = c/√(c − 1)) beyond.
+    #[inline(always)]
+    pub fn weakest_strength(&self, st: f64) -> f64 {
+        let r = self.r_st * self.sigma_t / st;
+        let c = 4.0 * self.alpha / (r * r);
+        if c <= 2.0 {
+            st
+        } else {
+            2.0 * st * (c - 1.0).sqrt() / c
+        }
+    }
+
+    /// The law with every shortcut off: each branch evaluates its boundaries in full.
+    /// [`Material::stress`] takes shortcuts that skip only computations whose result is
+    /// provably not used (an elastic facet far enough inside every boundary) and must give
+    /// the same bits; this is the reference the tests compare it with.
+    pub fn stress_without_shortcuts(&self, p: &FacetPoint, h: &mut [f64]) -> [f64; 3] {
+        self.update::<false>(p, h)
+    }
+
+    /// One update of the law; `SHORTCUTS` enables the elastic shortcuts.
+    #[inline(always)]
+    fn update<const SHORTCUTS: bool>(&self, p: &FacetPoint, h: &mut [f64]) -> [f64; 3] {
+        let h: &mut [f64; hist::LEN] = h.try_into().expect("DamageLattice history has 7 values");
+        let [en, em, el] = p.strain;
+        let e0 = self.e0;
+        let et_mod = self.alpha * e0;
+        let e_n = en - h[hist::EP_N];
+        let mut e_m = em - h[hist::EP_M];
+        let mut e_l = el - h[hist::EP_L];
+        let (st, ht) = self.tensile_strength_and_modulus(p.length);
+        if e_n >= 0.0 {
+            // Tension–shear: secant damage.
+            let e_t = (e_m * e_m + e_l * e_l).sqrt();
+            h[hist::EN_MAX] = h[hist::EN_MAX].max(e_n);
+            h[hist::ET_MAX] = h[hist::ET_MAX].max(e_t);
+            h[hist::TENSION] = 1.0;
+            let eps = (e_n * e_n + self.alpha * e_t * e_t).sqrt();
+            if eps == 0.0 {
+                return [0.0; 3];
+            }
+            let emax = (h[hist::EN_MAX].powi(2) + self.alpha * h[hist::ET_MAX].powi(2)).sqrt();
+            // Shortcut: E0 ε_max below the weakest strength (with a margin far above the
+            // rounding of σ0(ω)) means ⟨ε_max − σ0/E0⟩ = 0, σ_bt = σ0 ≥ E0 ε_max and the
+            // secant ratio stays S_old ≤ 1: ω and the boundary are not needed.
+            let s = if SHORTCUTS && e0 * emax <= (1.0 - 1e-9) * self.weakest_strength(st) {
+                h[hist::SECANT]
+            } else {
+                let omega = e_n.atan2(self.alpha.sqrt() * e_t);
+                let sb = self.boundary(emax, omega, st, ht);
+                let s = h[hist::SECANT].min(sb / (e0 * emax)).clamp(0.0, 1.0);
+                h[hist::SECANT] = s;
+                s
+            };
+            [s * e0 * e_n, s * et_mod * e_m, s * et_mod * e_l]
+        } else {
+            // Compression: crack closure, pore collapse, friction.
+            let s = h[hist::SECANT];
+            if h[hist::TENSION] == 1.0 && s < 1.0 {
+                h[hist::EP_M] = em - s * e_m;
+                h[hist::EP_L] = el - s * e_l;
+                e_m *= s;
+                e_l *= s;
+            }
+            h[hist::TENSION] = 0.0;
+            let mut sn = e0 * e_n;
+            // Shortcut: σ_bc ≥ σ_c0 always (H_c ≥ 0), so E0 e_N ≥ −σ_c0 needs no return.
+            if !(SHORTCUTS && sn >= -self.sigma_c0) {
+                let sbc = self.compressive_boundary(en, p.volumetric_strain);
+                if sn < -sbc {
+                    sn = -sbc;
+                    h[hist::EP_N] = en + sbc / e0;
+                }
+            }
+            let omega0 = 0.0;
+            let emax = (h[hist::EN_MAX].powi(2) + self.alpha * h[hist::ET_MAX].powi(2)).sqrt();
+            let cohesion = self.alpha.sqrt() * self.boundary(emax, omega0, st, ht);
+            let (mut sm, mut sl) = (et_mod * e_m, et_mod * e_l);
+            let mag = (sm * sm + sl * sl).sqrt();
+            // Shortcut: for σ_N ≤ 0 the friction boundary is at least the cohesion; a shear
+            // traction below it (by more than the rounding of σ_bs) needs no return.
+            let dmu = self.mu0 - self.mu_inf;
+            let slack = 1e-9 * (cohesion + dmu * self.sigma_n0 - self.mu_inf * sn);
+            if !(SHORTCUTS && mag <= cohesion - slack) {
+                let bound = self.friction_boundary(sn, cohesion).max(0.0);
+                if mag > bound {
+                    let f = bound / mag;
+                    sm *= f;
+                    sl *= f;
+                    h[hist::EP_M] = em - sm / et_mod;
+                    h[hist::EP_L] = el - sl / et_mod;
+                }
+            }
+            [sn, sm, sl]
         }
     }
 
@@ -381,61 +481,7 @@ impl Material for DamageLattice {
 
     #[inline]
     fn stress(&self, p: &FacetPoint, h: &mut [f64]) -> [f64; 3] {
-        let h: &mut [f64; hist::LEN] = h.try_into().expect("DamageLattice history has 7 values");
-        let [en, em, el] = p.strain;
-        let e0 = self.e0;
-        let et_mod = self.alpha * e0;
-        let e_n = en - h[hist::EP_N];
-        let mut e_m = em - h[hist::EP_M];
-        let mut e_l = el - h[hist::EP_L];
-        let (st, ht) = self.tensile_strength_and_modulus(p.length);
-        if e_n >= 0.0 {
-            // Tension–shear: secant damage.
-            let e_t = (e_m * e_m + e_l * e_l).sqrt();
-            h[hist::EN_MAX] = h[hist::EN_MAX].max(e_n);
-            h[hist::ET_MAX] = h[hist::ET_MAX].max(e_t);
-            h[hist::TENSION] = 1.0;
-            let eps = (e_n * e_n + self.alpha * e_t * e_t).sqrt();
-            if eps == 0.0 {
-                return [0.0; 3];
-            }
-            let omega = e_n.atan2(self.alpha.sqrt() * e_t);
-            let emax = (h[hist::EN_MAX].powi(2) + self.alpha * h[hist::ET_MAX].powi(2)).sqrt();
-            let sb = self.boundary(emax, omega, st, ht);
-            let s = h[hist::SECANT].min(sb / (e0 * emax)).clamp(0.0, 1.0);
-            h[hist::SECANT] = s;
-            [s * e0 * e_n, s * et_mod * e_m, s * et_mod * e_l]
-        } else {
-            // Compression: crack closure, pore collapse, friction.
-            let s = h[hist::SECANT];
-            if h[hist::TENSION] == 1.0 && s < 1.0 {
-                h[hist::EP_M] = em - s * e_m;
-                h[hist::EP_L] = el - s * e_l;
-                e_m *= s;
-                e_l *= s;
-            }
-            h[hist::TENSION] = 0.0;
-            let sbc = self.compressive_boundary(en, p.volumetric_strain);
-            let mut sn = e0 * e_n;
-            if sn < -sbc {
-                sn = -sbc;
-                h[hist::EP_N] = en + sbc / e0;
-            }
-            let omega0 = 0.0;
-            let emax = (h[hist::EN_MAX].powi(2) + self.alpha * h[hist::ET_MAX].powi(2)).sqrt();
-            let cohesion = self.alpha.sqrt() * self.boundary(emax, omega0, st, ht);
-            let bound = self.friction_boundary(sn, cohesion).max(0.0);
-            let (mut sm, mut sl) = (et_mod * e_m, et_mod * e_l);
-            let mag = (sm * sm + sl * sl).sqrt();
-            if mag > bound {
-                let f = bound / mag;
-                sm *= f;
-                sl *= f;
-                h[hist::EP_M] = em - sm / et_mod;
-                h[hist::EP_L] = el - sl / et_mod;
-            }
-            [sn, sm, sl]
-        }
+        self.update::<true>(p, h)
     }
 
     fn stored_energy_density(&self, strain: [f64; 3], stress: [f64; 3], h: &[f64]) -> f64 {
