@@ -593,6 +593,8 @@ pub struct Domain {
     pub x0: Vec<DVec3>,
     /// Lumped mass of every DOF [kg, kg·m²] (length ndof × particles).
     pub mass: Vec<f64>,
+    /// 1 / `mass` of every DOF, for the integrators' per-DOF loops.
+    pub inv_mass: Vec<f64>,
     /// Facets with local particle ids, sorted by material.
     pub facets: FacetSet,
     /// Material ranges over `facets`.
@@ -615,9 +617,9 @@ pub struct Domain {
     energy_scratch: std::sync::Mutex<Vec<f64>>,
     /// Facet tractions [σ_N, σ_M, σ_L] [Pa] at the last force evaluation.
     pub sigma: Vec<[f64; 3]>,
-    /// Prescribed DOFs.
+    /// Prescribed DOFs, in ascending DOF order, each DOF once.
     pub prescribed: Vec<PrescribedDof>,
-    /// Loaded DOFs.
+    /// Loaded DOFs, in ascending DOF order (a DOF may carry several loads).
     pub loads: Vec<LoadedDof>,
     /// Initial velocities: (flat DOF, value).
     pub initial_velocity: Vec<(usize, f64)>,
@@ -742,7 +744,7 @@ impl Domain {
                 mass[lp * ndof + d] = s * model.dof_mass(gp as usize, d);
             }
         }
-        let prescribed = model
+        let mut prescribed: Vec<PrescribedDof> = model
             .constraints
             .iter()
             .filter(|c| local[c.particle as usize] != u32::MAX)
@@ -751,7 +753,13 @@ impl Domain {
                 motion: c.motion,
             })
             .collect();
-        let loads = model
+        // Ascending DOF order (the integrators' per-DOF loops walk them chunk by chunk); a DOF
+        // constrained twice keeps its last constraint.
+        prescribed.reverse();
+        prescribed.sort_by_key(|p| p.dof);
+        prescribed.dedup_by_key(|p| p.dof);
+        let inv_mass = mass.iter().map(|&m| 1.0 / m).collect();
+        let mut loads: Vec<LoadedDof> = model
             .loads
             .iter()
             .filter(|l| local[l.particle as usize] != u32::MAX)
@@ -766,6 +774,8 @@ impl Domain {
                 }
             })
             .collect();
+        // Ascending DOF order (stable: the loads of one DOF keep their order, so their sum).
+        loads.sort_by_key(|l| l.dof);
         let initial_velocity = model
             .initial_velocity
             .iter()
@@ -782,6 +792,7 @@ impl Domain {
             global,
             x0,
             mass,
+            inv_mass,
             facets,
             ranges,
             materials: model.materials.clone(),
@@ -1020,8 +1031,9 @@ impl Domain {
 
     /// Heap bytes held by this domain, (attributed to facets, attributed to particles), for
     /// `ldpm check`. Facets: geometry, tractions, history, assembly layout and scratch, tets
-    /// (a tet belongs to its 12 facets). Particles: ids, positions, masses, the particle → slot
-    /// index, and the boundary lists. The integrator's state vectors are not included.
+    /// (a tet belongs to its 12 facets). Particles: ids, positions, masses and inverse masses,
+    /// the particle → slot index, and the boundary lists. The integrator's state vectors are
+    /// not included.
     pub fn bytes(&self) -> (usize, usize) {
         use std::mem::size_of;
         let facet_bytes = self.facets.bytes()
@@ -1036,7 +1048,7 @@ impl Domain {
             + self.materials.capacity() * size_of::<Arc<dyn MaterialKernel>>();
         let particle_bytes = self.global.capacity() * size_of::<u32>()
             + self.x0.capacity() * size_of::<DVec3>()
-            + self.mass.capacity() * size_of::<f64>()
+            + (self.mass.capacity() + self.inv_mass.capacity()) * size_of::<f64>()
             + self.assembly.part_offsets.capacity() * size_of::<u32>()
             + self.prescribed.capacity() * size_of::<PrescribedDof>()
             + self.loads.capacity() * size_of::<LoadedDof>()

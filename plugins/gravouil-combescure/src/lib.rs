@@ -254,71 +254,34 @@ fn predict(
     damping: f64,
     iface: (&[usize], &[f64], f64),
 ) {
-    let dt = s.dt;
-    let h = 0.5 * dt;
-    let hv = dt * (1.0 - gamma);
-    let m = &d.mass;
-    for k in 0..s.u.len() {
-        s.du[k] = dt * s.v[k] + h * dt * s.a[k];
-    }
-    for p in &d.prescribed {
-        let (u, _, _) = p.motion.at(t_new);
-        s.du[p.dof] = u - s.u[p.dof];
-    }
-    let (mut wi, mut we, mut wd) = (0.0, 0.0, 0.0);
-    for k in 0..s.u.len() {
-        let du = s.du[k];
-        wi += s.f_int[k] * du;
-        we += (s.f_ext[k] + s.reaction[k]) * du;
-        wd += damping * m[k] * s.v[k] * du;
-        s.u[k] += du;
-        s.v[k] += hv * s.a[k];
-    }
-    s.ledger.internal_work += 0.5 * wi;
-    s.ledger.external_work += 0.5 * we;
-    s.ledger.damping_work += 0.5 * wd;
+    explicit::predict_gamma(d, s, t_new, damping, gamma);
     s.ledger.interface_work += 0.5 * interface_power(s, iface);
 }
 
 /// Σ g_i du_i over the interface DOFs, with g = sign · λ.
 fn interface_power(s: &State, (dofs, lambda, sign): (&[usize], &[f64], f64)) -> f64 {
+    let du = &s.du[..];
     sign * dofs
         .iter()
         .zip(lambda)
-        .map(|(&d, &l)| l * s.du[d])
+        .map(|(&d, &l)| l * du[d])
         .sum::<f64>()
 }
 
 /// Free acceleration and velocity (eqs. 10, 19 / 16, 23) with damping solved implicitly:
 /// ẇ = (v_pred + Δtγ a_f) / (1 + Δtγc), ẅ = a_f − cẇ, a_f = M⁻¹(f_ext − f_int). Stored in
-/// `s.v`, `s.a`.
-fn free(d: &Domain, s: &mut State, gamma: f64, damping: f64) {
-    let h = gamma * s.dt;
-    let m = &d.mass;
-    let den = 1.0 / (1.0 + h * damping);
-    for k in 0..s.u.len() {
-        let a_free = (s.f_ext[k] - s.f_int[k]) / m[k];
-        let v = (s.v[k] + h * a_free) * den;
-        s.v[k] = v;
-        s.a[k] = a_free - damping * v;
-    }
+/// `s.v`, `s.a`. Prescribed DOFs take their motion and reaction, and the second half of the
+/// internal and external work is added (neither changes with the link correction, which
+/// acts on free DOFs only); [`finish`] adds the rest once the link has corrected `s.v`.
+fn free(d: &Domain, s: &mut State, gamma: f64, t_new: f64, damping: f64) {
+    explicit::correct_gamma(d, s, t_new, damping, gamma);
 }
 
-/// After the link correction: prescribed DOFs and reactions, second half of the work.
-fn finish(d: &Domain, s: &mut State, t_new: f64, damping: f64, iface: (&[usize], &[f64], f64)) {
-    explicit::finish_prescribed(d, s, t_new, damping);
-    let m = &d.mass;
-    let (mut wi, mut we, mut wd) = (0.0, 0.0, 0.0);
-    for k in 0..s.u.len() {
-        let du = s.du[k];
-        wi += s.f_int[k] * du;
-        we += (s.f_ext[k] + s.reaction[k]) * du;
-        wd += damping * m[k] * s.v[k] * du;
-    }
-    s.ledger.internal_work += 0.5 * wi;
-    s.ledger.external_work += 0.5 * we;
-    s.ledger.damping_work += 0.5 * wd;
-    s.ledger.interface_work += 0.5 * interface_power(s, iface);
+/// After the link correction: second half of the damping work and of the interface work
+/// (`iface_power`: Σ g_i du_i with the new interface force).
+fn finish(d: &Domain, s: &mut State, damping: f64, iface_power: f64) {
+    explicit::damping_work(d, s, damping);
+    s.ledger.interface_work += 0.5 * iface_power;
 }
 
 /// Largest row of `rows` over the DOFs `base..base + n`.
@@ -541,8 +504,8 @@ impl Integrator for GravouilCombescure {
             let none: (&[usize], &[f64], f64) = (&[], &[], 0.0);
             predict(&l.domain, &mut l.state, l.gamma, t_new, c, none);
             explicit::evaluate(&mut l.domain, &mut l.state, t_new);
-            free(&l.domain, &mut l.state, l.gamma, c);
-            finish(&l.domain, &mut l.state, t_new, c, none);
+            free(&l.domain, &mut l.state, l.gamma, t_new, c);
+            finish(&l.domain, &mut l.state, c, 0.0);
             return;
         };
         // 1. L: predictor, forces at k+1, free acceleration and velocity.
@@ -555,9 +518,10 @@ impl Integrator for GravouilCombescure {
             (&link.dof_l, &link.lambda_l, -1.0),
         );
         explicit::evaluate(&mut l.domain, &mut l.state, t_new);
-        free(&l.domain, &mut l.state, l.gamma, c);
+        free(&l.domain, &mut l.state, l.gamma, t_new, c);
+        let v = &l.state.v[..];
         for (w, &d) in link.w_l_k1.iter_mut().zip(&link.dof_l) {
-            *w = l.state.v[d];
+            *w = v[d];
         }
         // 2. S: m fine steps, each coupled through the interpolated free velocity of L.
         let hs = dt * s.gamma;
@@ -572,44 +536,61 @@ impl Integrator for GravouilCombescure {
                 (&link.dof_s, &link.lambda_s, 1.0),
             );
             explicit::evaluate(&mut s.domain, &mut s.state, tj);
-            free(&s.domain, &mut s.state, s.gamma, c);
+            free(&s.domain, &mut s.state, s.gamma, tj, c);
             let alpha = (j + 1) as f64 / m as f64;
             let st = &mut s.state;
-            for i in 0..link.dof_s.len() {
-                let d = link.dof_s[i];
+            let (v, a, du) = (&mut st.v[..], &mut st.a[..], &st.du[..]);
+            let mut power = 0.0;
+            let multipliers = link
+                .dof_s
+                .iter()
+                .zip(&mut link.lambda_s)
+                .zip(link.w_l_k.iter().zip(&link.w_l_k1))
+                .zip(link.a_inv.iter().zip(&link.k_s));
+            for (((&d, lambda_s), (&w_k, &w_k1)), (&a_inv, &k_s)) in multipliers {
                 // ẇ^L_{k,j+1} (eq. 28) and λ (eq. 33): A λ = ẇ^L − ẇ^S.
-                let w_l = (1.0 - alpha) * link.w_l_k[i] + alpha * link.w_l_k1[i];
-                let lambda = (w_l - st.v[d]) * link.a_inv[i];
-                link.lambda_s[i] = lambda;
+                let w_l = (1.0 - alpha) * w_k + alpha * w_k1;
+                let lambda = (w_l - v[d]) * a_inv;
+                *lambda_s = lambda;
                 // Link acceleration q̈^S = −M_S⁻¹ B_Sᵀ λ (eq. 17), v^S = ẇ^S + Δtγ_S q̈^S.
-                let q = lambda * link.k_s[i];
-                st.a[d] += q;
-                st.v[d] += hs * q;
+                let q = lambda * k_s;
+                a[d] += q;
+                v[d] += hs * q;
+                // Interface power of the force +λ on S.
+                power += lambda * du[d];
             }
-            finish(&s.domain, st, tj, c, (&link.dof_s, &link.lambda_s, 1.0));
+            finish(&s.domain, st, c, power);
         }
         // 3. L: link acceleration from λ_{k+1} = λ_{k,m} (eq. 11).
         let hl = big * l.gamma;
-        for i in 0..link.dof_l.len() {
-            let d = link.dof_l[i];
-            let lambda = link.lambda_s[i];
-            link.lambda_l[i] = lambda;
-            let q = -lambda * link.k_l[i];
-            l.state.a[d] += q;
-            l.state.v[d] += hl * q;
+        let mut power = 0.0;
+        let st = &mut l.state;
+        let (v, a, du) = (&mut st.v[..], &mut st.a[..], &st.du[..]);
+        let multipliers = link
+            .dof_l
+            .iter()
+            .zip(link.lambda_s.iter().zip(&mut link.lambda_l))
+            .zip(&link.k_l);
+        for ((&d, (&lambda, lambda_l)), &k_l) in multipliers {
+            *lambda_l = lambda;
+            let q = -lambda * k_l;
+            a[d] += q;
+            v[d] += hl * q;
+            power += lambda * du[d];
         }
-        finish(
-            &l.domain,
-            &mut l.state,
-            t_new,
-            c,
-            (&link.dof_l, &link.lambda_l, -1.0),
-        );
+        // Interface power of the force −λ on L.
+        finish(&l.domain, &mut l.state, c, -power);
         std::mem::swap(&mut link.w_l_k, &mut link.w_l_k1);
         let (mut jump, mut drift) = (0.0f64, 0.0f64);
+        let (vl, ul, vs, us) = (
+            &l.state.v[..],
+            &l.state.u[..],
+            &s.state.v[..],
+            &s.state.u[..],
+        );
         for &(is, il) in &link.all {
-            jump = jump.max((l.state.v[il] - s.state.v[is]).abs());
-            drift = drift.max((l.state.u[il] - s.state.u[is]).abs());
+            jump = jump.max((vl[il] - vs[is]).abs());
+            drift = drift.max((ul[il] - us[is]).abs());
         }
         link.max_jump = link.max_jump.max(jump);
         link.max_drift = link.max_drift.max(drift);
