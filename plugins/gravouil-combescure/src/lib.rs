@@ -140,8 +140,14 @@ struct Link {
     lambda_l: Vec<f64>,
     /// Every interface DOF (including prescribed ones): (S DOF, L DOF).
     all: Vec<(usize, usize)>,
-    /// Interface DOFs prescribed on both copies (dropped from the multiplier system).
-    prescribed: usize,
+    /// The interface DOFs prescribed on both copies (dropped from the multiplier system).
+    pinned: Vec<(usize, usize)>,
+    /// Interface power Σ λ_i du_i of the next S step (force +λ), taken when λ is set: the
+    /// predictor's du = Δt v + ½Δt² a of a multiplier DOF is known then, since nothing else
+    /// moves it before the next predictor.
+    next_power_s: f64,
+    /// The same for the next L step (force −λ): −Σ λ_i du_i.
+    next_power_l: f64,
     /// Largest velocity jump at a coarse step so far [m/s].
     max_jump: f64,
     /// Largest displacement drift at a coarse step so far [m].
@@ -205,7 +211,7 @@ impl GravouilCombescure {
     pub fn multiplier_count(&self) -> (usize, usize) {
         self.run
             .as_ref()
-            .map_or((0, 0), |r| (r.link.dof_s.len(), r.link.prescribed))
+            .map_or((0, 0), |r| (r.link.dof_s.len(), r.link.pinned.len()))
     }
 
     fn coarse(&self, m: usize) -> f64 {
@@ -245,27 +251,28 @@ impl Plugin for GravouilCombescure {
 
 /// Predictor (eqs. 7, 13): u += Δt v + ½Δt² a, v ← v + Δt(1 − γ) a, prescribed DOFs from
 /// their motion; the first half of the internal, external, damping and interface work.
-/// `iface` lists (DOF, force) of the interface force at the start of the step.
-fn predict(
-    d: &Domain,
-    s: &mut State,
-    gamma: f64,
-    t_new: f64,
-    damping: f64,
-    iface: (&[usize], &[f64], f64),
-) {
+/// `iface_power` is Σ g_i du_i of the interface force g at the start of the step (see
+/// [`next_power`]).
+fn predict(d: &Domain, s: &mut State, gamma: f64, t_new: f64, damping: f64, iface_power: f64) {
     explicit::predict_gamma(d, s, t_new, damping, gamma);
-    s.ledger.interface_work += 0.5 * interface_power(s, iface);
+    s.ledger.interface_work += 0.5 * iface_power;
 }
 
-/// Σ g_i du_i over the interface DOFs, with g = sign · λ.
-fn interface_power(s: &State, (dofs, lambda, sign): (&[usize], &[f64], f64)) -> f64 {
-    let du = &s.du[..];
-    sign * dofs
-        .iter()
-        .zip(lambda)
-        .map(|(&d, &l)| l * du[d])
-        .sum::<f64>()
+/// Σ λ_i du_i over the multiplier DOFs `dofs` with the increments the next predictor will
+/// take, du = Δt v + ½Δt² a (the same expression, so the same bits).
+fn next_power(s: &State, dofs: &[usize], lambda: &[f64]) -> f64 {
+    let (dt, hdt) = (s.dt, 0.5 * s.dt * s.dt);
+    let (v, a) = (&s.v[..], &s.a[..]);
+    let mut power = [0.0; 4];
+    for (i, (&d, &l)) in dofs.iter().zip(lambda).enumerate() {
+        power[i % 4] += l * (dt * v[d] + hdt * a[d]);
+    }
+    lanes(power)
+}
+
+/// The lanes of a sum, added in a fixed order.
+fn lanes(w: [f64; 4]) -> f64 {
+    (w[0] + w[1]) + (w[2] + w[3])
 }
 
 /// Free acceleration and velocity (eqs. 10, 19 / 16, 23) with damping solved implicitly:
@@ -442,7 +449,7 @@ impl Integrator for GravouilCombescure {
                 let (is, il) = (bs + d, bl + d);
                 link.all.push((is, il));
                 if pres_s[is] || pres_l[il] {
-                    link.prescribed += 1;
+                    link.pinned.push((is, il));
                     continue;
                 }
                 let k_s = 1.0 / (ds.mass[is] * (1.0 + dt * self.gamma_s * c));
@@ -472,6 +479,8 @@ impl Integrator for GravouilCombescure {
             link.lambda_l[i] = lam;
             link.w_l_k[i] = sl.v[il] - big * self.gamma_l * q_l;
         }
+        link.next_power_s = next_power(&ss, &link.dof_s, &link.lambda_s);
+        link.next_power_l = -next_power(&sl, &link.dof_l, &link.lambda_l);
         ss.ledger.initial_kinetic = ss.shadow_kinetic(&ds.mass);
         sl.ledger.initial_kinetic = sl.shadow_kinetic(&dl.mass);
         self.run = Some(Box::new(Run {
@@ -501,8 +510,7 @@ impl Integrator for GravouilCombescure {
         let Run { l, s, link, .. } = &mut **r;
         let Some(s) = s.as_mut() else {
             // One domain: central difference with step mΔt.
-            let none: (&[usize], &[f64], f64) = (&[], &[], 0.0);
-            predict(&l.domain, &mut l.state, l.gamma, t_new, c, none);
+            predict(&l.domain, &mut l.state, l.gamma, t_new, c, 0.0);
             explicit::evaluate(&mut l.domain, &mut l.state, t_new);
             free(&l.domain, &mut l.state, l.gamma, t_new, c);
             finish(&l.domain, &mut l.state, c, 0.0);
@@ -515,7 +523,7 @@ impl Integrator for GravouilCombescure {
             l.gamma,
             t_new,
             c,
-            (&link.dof_l, &link.lambda_l, -1.0),
+            link.next_power_l,
         );
         explicit::evaluate(&mut l.domain, &mut l.state, t_new);
         free(&l.domain, &mut l.state, l.gamma, t_new, c);
@@ -527,27 +535,22 @@ impl Integrator for GravouilCombescure {
         let hs = dt * s.gamma;
         for j in 0..m {
             let tj = t + (j + 1) as f64 * dt;
-            predict(
-                &s.domain,
-                &mut s.state,
-                s.gamma,
-                tj,
-                c,
-                (&link.dof_s, &link.lambda_s, 1.0),
-            );
+            predict(&s.domain, &mut s.state, s.gamma, tj, c, link.next_power_s);
             explicit::evaluate(&mut s.domain, &mut s.state, tj);
             free(&s.domain, &mut s.state, s.gamma, tj, c);
             let alpha = (j + 1) as f64 / m as f64;
             let st = &mut s.state;
+            let (step, hdt) = (st.dt, 0.5 * st.dt * st.dt);
             let (v, a, du) = (&mut st.v[..], &mut st.a[..], &st.du[..]);
-            let mut power = 0.0;
+            let (mut power, mut next) = ([0.0; 4], [0.0; 4]);
             let multipliers = link
                 .dof_s
                 .iter()
                 .zip(&mut link.lambda_s)
                 .zip(link.w_l_k.iter().zip(&link.w_l_k1))
-                .zip(link.a_inv.iter().zip(&link.k_s));
-            for (((&d, lambda_s), (&w_k, &w_k1)), (&a_inv, &k_s)) in multipliers {
+                .zip(link.a_inv.iter().zip(&link.k_s))
+                .enumerate();
+            for (i, (((&d, lambda_s), (&w_k, &w_k1)), (&a_inv, &k_s))) in multipliers {
                 // ẇ^L_{k,j+1} (eq. 28) and λ (eq. 33): A λ = ẇ^L − ẇ^S.
                 let w_l = (1.0 - alpha) * w_k + alpha * w_k1;
                 let lambda = (w_l - v[d]) * a_inv;
@@ -556,42 +559,49 @@ impl Integrator for GravouilCombescure {
                 let q = lambda * k_s;
                 a[d] += q;
                 v[d] += hs * q;
-                // Interface power of the force +λ on S.
-                power += lambda * du[d];
+                // Interface power of the force +λ on S, over this step and the next (lane i
+                // mod 4: four addition chains, not one).
+                power[i % 4] += lambda * du[d];
+                next[i % 4] += lambda * (step * v[d] + hdt * a[d]);
             }
+            let (power, next) = (lanes(power), lanes(next));
+            link.next_power_s = next;
             finish(&s.domain, st, c, power);
         }
         // 3. L: link acceleration from λ_{k+1} = λ_{k,m} (eq. 11).
+        // With the final state of both sides: the velocity jump and displacement drift over
+        // the interface.
         let hl = big * l.gamma;
-        let mut power = 0.0;
         let st = &mut l.state;
-        let (v, a, du) = (&mut st.v[..], &mut st.a[..], &st.du[..]);
+        let (step, hdt) = (st.dt, 0.5 * st.dt * st.dt);
+        let (v, a, du, ul) = (&mut st.v[..], &mut st.a[..], &st.du[..], &st.u[..]);
+        let (vs, us) = (&s.state.v[..], &s.state.u[..]);
+        let (mut power, mut next) = (0.0, 0.0);
+        let (mut jump, mut drift) = (0.0f64, 0.0f64);
         let multipliers = link
             .dof_l
             .iter()
+            .zip(&link.dof_s)
             .zip(link.lambda_s.iter().zip(&mut link.lambda_l))
             .zip(&link.k_l);
-        for ((&d, (&lambda, lambda_l)), &k_l) in multipliers {
+        for (((&d, &ds), (&lambda, lambda_l)), &k_l) in multipliers {
             *lambda_l = lambda;
             let q = -lambda * k_l;
             a[d] += q;
             v[d] += hl * q;
+            // Interface power of the force −λ on L, over this step and the next.
             power += lambda * du[d];
+            next += lambda * (step * v[d] + hdt * a[d]);
+            jump = jump.max((v[d] - vs[ds]).abs());
+            drift = drift.max((ul[d] - us[ds]).abs());
         }
-        // Interface power of the force −λ on L.
-        finish(&l.domain, &mut l.state, c, -power);
-        std::mem::swap(&mut link.w_l_k, &mut link.w_l_k1);
-        let (mut jump, mut drift) = (0.0f64, 0.0f64);
-        let (vl, ul, vs, us) = (
-            &l.state.v[..],
-            &l.state.u[..],
-            &s.state.v[..],
-            &s.state.u[..],
-        );
-        for &(is, il) in &link.all {
-            jump = jump.max((vl[il] - vs[is]).abs());
+        for &(is, il) in &link.pinned {
+            jump = jump.max((v[il] - vs[is]).abs());
             drift = drift.max((ul[il] - us[is]).abs());
         }
+        link.next_power_l = -next;
+        finish(&l.domain, &mut l.state, c, -power);
+        std::mem::swap(&mut link.w_l_k, &mut link.w_l_k1);
         link.max_jump = link.max_jump.max(jump);
         link.max_drift = link.max_drift.max(drift);
     }
@@ -691,7 +701,7 @@ impl Integrator for GravouilCombescure {
             "  interface: {} particles with a copy on each side, {} multipliers, {} interface DOFs prescribed on both copies (not in the multiplier system)",
             b.interface_particles,
             r.link.dof_s.len(),
-            r.link.prescribed
+            r.link.pinned.len()
         ));
         out.push(format!(
             "  mass split {:?}: share of S copies min {:.3}, max {:.3}, mean {:.3}",
