@@ -543,26 +543,57 @@ impl Integrator for GravouilCombescure {
             let (step, hdt) = (st.dt, 0.5 * st.dt * st.dt);
             let (v, a, du) = (&mut st.v[..], &mut st.a[..], &st.du[..]);
             let (mut power, mut next) = ([0.0; 4], [0.0; 4]);
-            let multipliers = link
-                .dof_s
-                .iter()
-                .zip(&mut link.lambda_s)
-                .zip(link.w_l_k.iter().zip(&link.w_l_k1))
-                .zip(link.a_inv.iter().zip(&link.k_s))
-                .enumerate();
-            for (i, (((&d, lambda_s), (&w_k, &w_k1)), (&a_inv, &k_s))) in multipliers {
-                // ẇ^L_{k,j+1} (eq. 28) and λ (eq. 33): A λ = ẇ^L − ẇ^S.
-                let w_l = (1.0 - alpha) * w_k + alpha * w_k1;
-                let lambda = (w_l - v[d]) * a_inv;
-                *lambda_s = lambda;
-                // Link acceleration q̈^S = −M_S⁻¹ B_Sᵀ λ (eq. 17), v^S = ẇ^S + Δtγ_S q̈^S.
-                let q = lambda * k_s;
-                a[d] += q;
-                v[d] += hs * q;
-                // Interface power of the force +λ on S, over this step and the next (lane i
-                // mod 4: four addition chains, not one).
-                power[i % 4] += lambda * du[d];
-                next[i % 4] += lambda * (step * v[d] + hdt * a[d]);
+            // Multiplier (DOF d, λ out, ẇ^L_k, ẇ^L_{k+1}, 1/A, k_S) summed in lane l.
+            macro_rules! multiplier {
+                ($l:expr, $d:expr, $lambda:expr, $w_k:expr, $w_k1:expr, $a_inv:expr, $k_s:expr) => {{
+                    let d = $d;
+                    // ẇ^L_{k,j+1} (eq. 28) and λ (eq. 33): A λ = ẇ^L − ẇ^S.
+                    let w_l = (1.0 - alpha) * $w_k + alpha * $w_k1;
+                    let lambda = (w_l - v[d]) * $a_inv;
+                    *$lambda = lambda;
+                    // Link acceleration q̈^S = −M_S⁻¹ B_Sᵀ λ (eq. 17), v^S = ẇ^S + Δtγ_S q̈^S.
+                    let q = lambda * $k_s;
+                    a[d] += q;
+                    v[d] += hs * q;
+                    // Interface power of the force +λ on S, over this step and the next.
+                    power[$l] += lambda * du[d];
+                    next[$l] += lambda * (step * v[d] + hdt * a[d]);
+                }};
+            }
+            // Multiplier i in lane i mod 4: four addition chains, not one.
+            let n = link.dof_s.len();
+            let body = n - n % 4;
+            let (dofs, lambdas) = (&link.dof_s[..n], &mut link.lambda_s[..n]);
+            let (w_k, w_k1) = (&link.w_l_k[..n], &link.w_l_k1[..n]);
+            let (a_inv, k_s) = (&link.a_inv[..n], &link.k_s[..n]);
+            let blocks = dofs[..body]
+                .chunks_exact(4)
+                .zip(lambdas[..body].chunks_exact_mut(4))
+                .zip(
+                    w_k[..body]
+                        .chunks_exact(4)
+                        .zip(w_k1[..body].chunks_exact(4)),
+                )
+                .zip(
+                    a_inv[..body]
+                        .chunks_exact(4)
+                        .zip(k_s[..body].chunks_exact(4)),
+                );
+            for (((d, lam), (wk, wk1)), (ai, ks)) in blocks {
+                for l in 0..4 {
+                    multiplier!(l, d[l], &mut lam[l], wk[l], wk1[l], ai[l], ks[l]);
+                }
+            }
+            for i in body..n {
+                multiplier!(
+                    i - body,
+                    dofs[i],
+                    &mut lambdas[i],
+                    w_k[i],
+                    w_k1[i],
+                    a_inv[i],
+                    k_s[i]
+                );
             }
             let (power, next) = (lanes(power), lanes(next));
             link.next_power_s = next;
