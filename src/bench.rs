@@ -15,7 +15,9 @@
 //!    same fine step, timed over the integrator's `advance` loop (the integrators alone; with
 //!    `--gc-run-loop` also through the full run loop `run::run`, no files), beside the ideal
 //!    speedup 1/(f + (1 − f)/m), f the fraction of facets in S. Allocations in the `advance`
-//!    loop are counted too.
+//!    loop are counted too. `--gc-repeat N` repeats each comparison (thread counts
+//!    interleaved) and reports the median one with the range; `--no-kernels --gc-scene FILE`
+//!    runs only the comparison on one scene.
 //!
 //! `--quick` runs a 10⁴-particle mesh and only the cubic dog-bone (about half a minute);
 //! `--json FILE` writes every figure.
@@ -105,6 +107,10 @@ pub struct BenchArgs {
     /// Thread counts of the dog-bone runs (default: the largest of --threads).
     #[arg(long, value_delimiter = ',')]
     pub gc_threads: Vec<usize>,
+    /// Dog-bone comparisons per scene and thread count, thread counts interleaved; the run
+    /// with the median fraction of the ideal is reported (with the range over all).
+    #[arg(long, default_value_t = 1)]
+    pub gc_repeat: usize,
     /// Also time the full run loop (`run::run`: energy ledger, monitors, history rows) of
     /// each dog-bone run, besides the integrator's `advance` loop.
     #[arg(long)]
@@ -249,6 +255,8 @@ pub struct GcResult {
     pub fraction_of_ideal_advance: f64,
     /// speedup_run / ideal.
     pub fraction_of_ideal_run: f64,
+    /// fraction_of_ideal_advance of every repeat (this result is the median one).
+    pub fraction_of_ideal_repeats: Vec<f64>,
 }
 
 /// Everything `ldpm bench` measured.
@@ -801,6 +809,18 @@ pub fn report_text(r: &BenchReport) -> String {
             g.ideal
         );
         let _ = write!(s, "; time in internal forces alone {:.3}", g.speedup_forces);
+        if let (Some(lo), Some(hi), n @ 2..) = (
+            g.fraction_of_ideal_repeats.first(),
+            g.fraction_of_ideal_repeats.last(),
+            g.fraction_of_ideal_repeats.len(),
+        ) {
+            let _ = write!(
+                s,
+                "; the median of {n} repeats (fraction of the ideal {:.1}%–{:.1}%)",
+                100.0 * lo,
+                100.0 * hi
+            );
+        }
         if g.speedup_run.is_finite() {
             let _ = write!(
                 s,
@@ -863,9 +883,25 @@ pub fn run(args: &BenchArgs, reg: &Registry) -> Result<BenchReport, String> {
         if threads.contains(&0) {
             return Err("--gc-threads: give thread counts >= 1".into());
         }
+        if args.gc_repeat == 0 {
+            return Err("--gc-repeat: give a count >= 1".into());
+        }
         for path in &scenes {
-            for &n in &threads {
-                report.gc.push(gc_speedup(args, reg, path, n)?);
+            let mut runs: Vec<Vec<GcResult>> = threads.iter().map(|_| Vec::new()).collect();
+            for _ in 0..args.gc_repeat {
+                for (k, &n) in threads.iter().enumerate() {
+                    runs[k].push(gc_speedup(args, reg, path, n)?);
+                }
+            }
+            for mut rs in runs {
+                rs.sort_by(|a, b| {
+                    a.fraction_of_ideal_advance
+                        .total_cmp(&b.fraction_of_ideal_advance)
+                });
+                let all: Vec<f64> = rs.iter().map(|r| r.fraction_of_ideal_advance).collect();
+                let mut median = rs.swap_remove((rs.len() - 1) / 2);
+                median.fraction_of_ideal_repeats = all;
+                report.gc.push(median);
             }
         }
     }
