@@ -213,7 +213,8 @@ pub struct IntegratorRun {
     pub run_s: f64,
     /// Status of the full run.
     pub run_status: String,
-    /// Heap allocations made by the full run loop (`run::run`), per macro step.
+    /// Heap allocations made by the full run loop (`run::run`) per macro step, setup
+    /// excluded (difference with a run half as long).
     pub run_allocations_per_step: f64,
 }
 
@@ -566,7 +567,7 @@ fn gc_speedup(
     let mesh = Scene::build_mesh(&parsed, &text, &file, &dir).map_err(|e| e.to_string())?;
     let cd_spec = format!("CentralDifference(dt: {dt:?})");
     // A prepared scene with the given integrator (None: the scene's).
-    let prepared = |integrator: Option<&str>| -> Result<run::Prepared, String> {
+    let prepared_for = |integrator: Option<&str>, duration: f64| -> Result<run::Prepared, String> {
         let mut p = Scene::parse(&text, &file, reg).map_err(|e| e.to_string())?;
         if let Some(spec) = integrator {
             p.integrator = parse_spec::<dyn Integrator>(reg, spec)
@@ -577,6 +578,7 @@ fn gc_speedup(
             .map_err(|e| e.to_string())?;
         run::prepare(scene).map_err(|e| e.1)
     };
+    let prepared = |integrator: Option<&str>| prepared_for(integrator, duration);
     let pool = pool(threads)?;
     let mut out = GcResult {
         scene: file.clone(),
@@ -660,14 +662,22 @@ fn gc_speedup(
         ("GC", None, t_gc, a_gc, parts_gc),
     ] {
         let (run_s, run_status, run_allocs) = if args.gc_run_loop {
-            let prep = prepared(spec)?;
             let opts = RunOptions {
                 no_files: true,
                 ..Default::default()
             };
+            // Allocations per step: the difference between this run and one half as long,
+            // so what the run allocates once (outputs, monitor taps, summary) cancels.
+            let half = prepared_for(spec, 0.5 * duration)?;
+            let a0 = allocations();
+            let s_half = pool.install(|| run::run(half, &opts));
+            let a_half = allocations() - a0;
+            let prep = prepared(spec)?;
             let a0 = allocations();
             let s = pool.install(|| run::run(prep, &opts));
-            let allocs = (allocations() - a0) as f64 / s.steps.max(1) as f64;
+            let a_full = allocations() - a0;
+            let allocs =
+                (a_full as f64 - a_half as f64) / (s.steps as f64 - s_half.steps as f64).max(1.0);
             if s.status != Status::Completed {
                 return Err(format!(
                     "{file}: {which} run: {:?}: {}",

@@ -336,23 +336,17 @@ struct MonitorTap {
 
 fn taps(parts: &[Part<'_>], model: &Model, m: &ResolvedMonitor) -> MonitorTap {
     let ndof = model.ndof();
-    let np = model.n_particles();
-    let mut local: Vec<Vec<(usize, u32)>> = vec![Vec::new(); np];
-    for (pi, part) in parts.iter().enumerate() {
-        for (lp, &gp) in part.domain.global.iter().enumerate() {
-            local[gp as usize].push((pi, lp as u32));
-        }
-    }
     let mut t = Vec::new();
     for &p in &m.particles {
-        let copies = &local[p as usize];
-        let chosen: &[(usize, u32)] = if m.kind == MonitorKind::Reaction {
-            copies
-        } else {
-            &copies[..copies.len().min(1)]
-        };
-        for &(pi, lp) in chosen {
-            t.push((pi, lp as usize * ndof + m.dof as usize));
+        // Copies of the particle, one per part holding it (`global` is sorted by model id);
+        // a reaction sums over every copy, the other monitors read the first.
+        for (pi, part) in parts.iter().enumerate() {
+            if let Ok(lp) = part.domain.global.binary_search(&p) {
+                t.push((pi, lp * ndof + m.dof as usize));
+                if m.kind != MonitorKind::Reaction {
+                    break;
+                }
+            }
         }
     }
     MonitorTap {
