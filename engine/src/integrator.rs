@@ -175,6 +175,25 @@ impl State {
         }
     }
 
+    /// The three kinetic energies of [`State::kinetic`], [`State::half_step_kinetic`] and
+    /// [`State::shadow_kinetic`] in one pass over the DOFs (the same bits as each alone), as
+    /// the run loop checks them after every step.
+    pub fn kinetic_energies(&self, mass: &[f64]) -> KineticEnergies {
+        let (h, c) = (0.5 * self.dt, self.dt * self.dt / 8.0);
+        let (mut plain, mut half, mut shadow) = (0.0, 0.0, 0.0);
+        for (m, (v, a)) in mass.iter().zip(self.v.iter().zip(&self.a)) {
+            let w = v + h * a;
+            plain += m * v * v;
+            half += m * w * w;
+            shadow += m * (0.5 * v * v - c * a * a);
+        }
+        KineticEnergies {
+            plain: 0.5 * plain,
+            half_step: 0.5 * half,
+            shadow,
+        }
+    }
+
     /// Kinetic energy ½ vᵀ M v [J].
     pub fn kinetic(&self, mass: &[f64]) -> f64 {
         0.5 * mass
@@ -208,6 +227,17 @@ impl State {
             .map(|(m, (v, a))| m * (0.5 * v * v - c * a * a))
             .sum()
     }
+}
+
+/// The kinetic energies of a state [J] ([`State::kinetic_energies`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct KineticEnergies {
+    /// ½ vᵀ M v.
+    pub plain: f64,
+    /// ½ v_{n+½}ᵀ M v_{n+½}, v_{n+½} = v + ½Δt a.
+    pub half_step: f64,
+    /// ½ vᵀ M v − (Δt²/8) aᵀ M a.
+    pub shadow: f64,
 }
 
 /// One subdomain and its state, as an integrator exposes it.
@@ -335,5 +365,30 @@ pub trait Integrator: Send {
     /// Lines for `ldpm check` describing what was built.
     fn describe(&self) -> Vec<String> {
         Vec::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::State;
+
+    #[test]
+    fn kinetic_energies_in_one_pass_are_the_same_bits_as_each_alone() {
+        let n = 1000;
+        let mut s = State::zeros(n, 3.7e-7);
+        let mass: Vec<f64> = (0..n).map(|k| 1e-3 * (1.0 + (k % 7) as f64)).collect();
+        for k in 0..n {
+            let x = k as f64;
+            s.v[k] = (0.37 * x).sin() * 1e-2;
+            s.a[k] = (0.11 * x).cos() * 3e4;
+        }
+        let e = s.kinetic_energies(&mass);
+        assert_eq!(e.plain.to_bits(), s.kinetic(&mass).to_bits());
+        assert_eq!(e.half_step.to_bits(), s.half_step_kinetic(&mass).to_bits());
+        assert_eq!(e.shadow.to_bits(), s.shadow_kinetic(&mass).to_bits());
+        // At rest all three are +0, as each alone gives.
+        let rest = State::zeros(n, 1e-7).kinetic_energies(&mass);
+        assert_eq!(rest.plain.to_bits(), 0.0f64.to_bits());
+        assert_eq!(rest.shadow.to_bits(), 0.0f64.to_bits());
     }
 }

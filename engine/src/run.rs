@@ -376,6 +376,95 @@ fn read_tap(parts: &[Part<'_>], t: &MonitorTap) -> f64 {
     }
 }
 
+/// The history being recorded: one row per recorded step, to the CSV file and/or kept in
+/// memory, and the running statistics of every monitor.
+struct Recorder {
+    /// Where each monitor reads its values.
+    taps: Vec<MonitorTap>,
+    /// The CSV history file, if written.
+    csv: Option<CsvWriter>,
+    /// The rows kept in memory (`RunOptions::keep_history`).
+    kept: Option<History>,
+    /// Max, min, last value and time of the largest magnitude of every monitor.
+    stats: Vec<MonitorStats>,
+    /// Largest magnitude of every monitor so far.
+    peak_abs: Vec<f64>,
+    /// One row, reused: recording allocates nothing (only `keep_history` copies rows).
+    row: Vec<f64>,
+}
+
+impl Recorder {
+    fn new(taps: Vec<MonitorTap>, kept: Option<History>, n_columns: usize) -> Self {
+        let n = taps.len();
+        Recorder {
+            taps,
+            csv: None,
+            kept,
+            stats: vec![
+                MonitorStats {
+                    max: f64::NEG_INFINITY,
+                    min: f64::INFINITY,
+                    last: 0.0,
+                    t_peak: 0.0
+                };
+                n
+            ],
+            peak_abs: vec![0.0; n],
+            row: Vec::with_capacity(n_columns),
+        }
+    }
+
+    /// Record the state at `step` (time `t`), whose ledger totals are `tt` and energy
+    /// balance error `err`.
+    fn record(
+        &mut self,
+        step: u64,
+        t: f64,
+        parts: &[Part<'_>],
+        tt: &Totals,
+        err: f64,
+        iface: Option<crate::integrator::InterfaceReport>,
+    ) -> Result<(), String> {
+        let row = &mut self.row;
+        row.clear();
+        let es = stored(parts);
+        row.extend([
+            t,
+            step as f64,
+            tt.kinetic,
+            tt.w_int,
+            es,
+            tt.w_int - es,
+            tt.w_ext,
+            tt.w_damp,
+            tt.w_iface,
+            err,
+        ]);
+        if let Some(i) = iface {
+            row.extend([i.interface_energy, i.velocity_jump, i.displacement_drift]);
+        }
+        for (k, tap) in self.taps.iter().enumerate() {
+            let v = read_tap(parts, tap);
+            let s = &mut self.stats[k];
+            s.max = s.max.max(v);
+            s.min = s.min.min(v);
+            s.last = v;
+            if v.abs() > self.peak_abs[k] {
+                self.peak_abs[k] = v.abs();
+                s.t_peak = t;
+            }
+            row.push(v);
+        }
+        if let Some(w) = &mut self.csv {
+            w.row(row)?;
+        }
+        if let Some(h) = &mut self.kept {
+            h.rows.push(row.clone());
+        }
+        Ok(())
+    }
+}
+
 /// Totals of the ledger over the parts.
 #[derive(Clone, Copy, Debug, Default)]
 struct Totals {
@@ -393,9 +482,10 @@ fn totals(parts: &[Part<'_>]) -> Totals {
     let mut t = Totals::default();
     for p in parts {
         let (m, s) = (&p.domain.mass, p.state);
-        t.kinetic += s.kinetic(m);
-        t.half += s.half_step_kinetic(m);
-        t.shadow += s.shadow_kinetic(m);
+        let k = s.kinetic_energies(m);
+        t.kinetic += k.plain;
+        t.half += k.half_step;
+        t.shadow += k.shadow;
         t.w_int += s.ledger.internal_work;
         t.w_ext += s.ledger.external_work;
         t.w_damp += s.ledger.damping_work;
@@ -610,7 +700,6 @@ fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
         .history_every
         .unwrap_or_else(|| (n_steps / 1000).max(1) as usize)
         .max(1) as u64;
-    let mut csv = None;
     let mut snaps = None;
     let monitor_names: Vec<String> = scene.monitors.iter().map(|m| m.name.clone()).collect();
     let taps_list: Vec<MonitorTap> = {
@@ -641,10 +730,11 @@ fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
         cols.extend(["interface_energy", "velocity_jump", "displacement_drift"].map(String::from));
     }
     cols.extend(monitor_names.iter().cloned());
-    let mut kept = opts.keep_history.then(|| History {
+    let kept = opts.keep_history.then(|| History {
         columns: cols.clone(),
         rows: Vec::new(),
     });
+    let mut rec = Recorder::new(taps_list, kept, cols.len());
     if !opts.no_files {
         if let Err(e) = std::fs::create_dir_all(&out_dir) {
             summary.status = Status::Error;
@@ -656,7 +746,7 @@ fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
             match CsvWriter::create(&path, &cols) {
                 Ok(w) => {
                     summary.files.push(path.display().to_string());
-                    csv = Some(w);
+                    rec.csv = Some(w);
                 }
                 Err(e) => {
                     summary.status = Status::Error;
@@ -680,16 +770,6 @@ fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
     let mut scale_max: f64 = 0.0;
     let mut input_max: f64 = 0.0;
     let mut err_max: f64 = 0.0;
-    let mut mon_stats: Vec<MonitorStats> = vec![
-        MonitorStats {
-            max: f64::NEG_INFINITY,
-            min: f64::INFINITY,
-            last: 0.0,
-            t_peak: 0.0
-        };
-        taps_list.len()
-    ];
-    let mut peak_abs = vec![0.0f64; taps_list.len()];
     let t0 = Instant::now();
     let c0 = cpu_time();
     let show_progress = opts.progress && std::io::stderr().is_terminal();
@@ -697,72 +777,9 @@ fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
     let mut stopped: Option<(Status, String)> = None;
     let mut step: u64 = 0;
     let mut t = 0.0;
-    // One history row, reused: the step loop allocates nothing (only `keep_history` copies
-    // rows, and snapshots build their files).
-    let mut row: Vec<f64> = Vec::with_capacity(cols.len());
-    let record = |step: u64,
-                  t: f64,
-                  parts: &[Part<'_>],
-                  err: f64,
-                  iface: Option<crate::integrator::InterfaceReport>,
-                  csv: &mut Option<CsvWriter>,
-                  kept: &mut Option<History>,
-                  mon_stats: &mut [MonitorStats],
-                  peak_abs: &mut [f64],
-                  row: &mut Vec<f64>|
-     -> Result<(), String> {
-        let tt = totals(parts);
-        row.clear();
-        let es = stored(parts);
-        row.extend([
-            t,
-            step as f64,
-            tt.kinetic,
-            tt.w_int,
-            es,
-            tt.w_int - es,
-            tt.w_ext,
-            tt.w_damp,
-            tt.w_iface,
-            err,
-        ]);
-        if let Some(i) = iface {
-            row.extend([i.interface_energy, i.velocity_jump, i.displacement_drift]);
-        }
-        for (k, tap) in taps_list.iter().enumerate() {
-            let v = read_tap(parts, tap);
-            let s = &mut mon_stats[k];
-            s.max = s.max.max(v);
-            s.min = s.min.min(v);
-            s.last = v;
-            if v.abs() > peak_abs[k] {
-                peak_abs[k] = v.abs();
-                s.t_peak = t;
-            }
-            row.push(v);
-        }
-        if let Some(w) = csv {
-            w.row(row)?;
-        }
-        if let Some(h) = kept {
-            h.rows.push(row.clone());
-        }
-        Ok(())
-    };
     {
         let parts = integrator.parts();
-        if let Err(e) = record(
-            0,
-            0.0,
-            &parts,
-            0.0,
-            integrator.interface(),
-            &mut csv,
-            &mut kept,
-            &mut mon_stats,
-            &mut peak_abs,
-            &mut row,
-        ) {
+        if let Err(e) = rec.record(0, 0.0, &parts, &totals(&parts), 0.0, integrator.interface()) {
             stopped = Some((Status::Error, e));
         }
         if let Some(s) = snaps.as_mut() {
@@ -847,18 +864,7 @@ fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
         }
         let last = step == n_steps || stopped.is_some();
         if step.is_multiple_of(every) || last {
-            if let Err(e) = record(
-                step,
-                t,
-                &parts,
-                err,
-                integrator.interface(),
-                &mut csv,
-                &mut kept,
-                &mut mon_stats,
-                &mut peak_abs,
-                &mut row,
-            ) {
+            if let Err(e) = rec.record(step, t, &parts, &tt, err, integrator.interface()) {
                 stopped = Some((Status::Error, e));
             }
         }
@@ -910,11 +916,11 @@ fn run_on_pool_thread(prep: Prepared, opts: &RunOptions) -> Summary {
     if opts.keep_history {
         let (u, _, _) = global_fields(model, &parts);
         summary.final_displacement = u.iter().flat_map(|x| x.to_array()).collect();
-        summary.history = kept;
+        summary.history = rec.kept.take();
     }
     for (k, name) in monitor_names.iter().enumerate() {
-        if mon_stats[k].max.is_finite() {
-            summary.monitors.insert(name.clone(), mon_stats[k]);
+        if rec.stats[k].max.is_finite() {
+            summary.monitors.insert(name.clone(), rec.stats[k]);
         }
     }
     match stopped {
