@@ -17,6 +17,15 @@ pub enum DofKind {
 }
 
 impl DofKind {
+    /// `Full` with rotational DOFs, `Translational` without.
+    pub fn with_rotations(rotations: bool) -> Self {
+        if rotations {
+            DofKind::Full
+        } else {
+            DofKind::Translational
+        }
+    }
+
     /// Degrees of freedom per particle: 3 or 6.
     pub fn per_particle(self) -> usize {
         match self {

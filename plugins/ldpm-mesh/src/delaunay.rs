@@ -147,19 +147,22 @@ impl Tri<'_> {
         self.verts[t].iter().position(|&v| v == INF)
     }
 
+    /// Whether `q` lies strictly inside the circumsphere of the finite tet `t`.
+    fn in_circumsphere(&self, t: usize, q: &[f64; 3]) -> bool {
+        let v = self.verts[t];
+        insphere(
+            self.pt(v[0]),
+            self.pt(v[1]),
+            self.pt(v[2]),
+            self.pt(v[3]),
+            q,
+        ) > 0.0
+    }
+
     /// Strict conflict of tet `t` with point `q`.
     fn conflict(&self, t: usize, q: &[f64; 3]) -> bool {
         match self.inf_slot(t) {
-            None => {
-                let v = self.verts[t];
-                insphere(
-                    self.pt(v[0]),
-                    self.pt(v[1]),
-                    self.pt(v[2]),
-                    self.pt(v[3]),
-                    q,
-                ) > 0.0
-            }
+            None => self.in_circumsphere(t, q),
             Some(k) => {
                 let s = self.orient_sub(t, k, q);
                 if s > 0.0 {
@@ -169,15 +172,7 @@ impl Tri<'_> {
                 } else {
                     // On the hull face's plane: in conflict iff strictly inside the face's
                     // circumcircle, i.e. iff the finite tet behind the face is in conflict.
-                    let f = self.nbrs[t][k] as usize;
-                    let v = self.verts[f];
-                    insphere(
-                        self.pt(v[0]),
-                        self.pt(v[1]),
-                        self.pt(v[2]),
-                        self.pt(v[3]),
-                        q,
-                    ) > 0.0
+                    self.in_circumsphere(self.nbrs[t][k] as usize, q)
                 }
             }
         }

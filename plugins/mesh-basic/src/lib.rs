@@ -91,12 +91,7 @@ fn box_inertia(lo: DVec3, hi: DVec3) -> DVec3 {
 
 impl MeshSource for Chain {
     fn build(&self, _ctx: &MeshContext) -> Result<MeshData, String> {
-        let dofs = if self.rotations {
-            DofKind::Full
-        } else {
-            DofKind::Translational
-        };
-        let mut m = MeshData::new(dofs);
+        let mut m = MeshData::new(DofKind::with_rotations(self.rotations));
         let h = self.length / (self.n - 1) as f64;
         let b = self.area.sqrt();
         for p in 0..self.n {
@@ -183,12 +178,7 @@ impl Plugin for CubicLattice {
 
 impl MeshSource for CubicLattice {
     fn build(&self, _ctx: &MeshContext) -> Result<MeshData, String> {
-        let dofs = if self.rotations {
-            DofKind::Full
-        } else {
-            DofKind::Translational
-        };
-        let mut m = MeshData::new(dofs);
+        let mut m = MeshData::new(DofKind::with_rotations(self.rotations));
         let [nx, ny, nz] = self.n;
         let h = self.spacing;
         let o = DVec3::from(self.origin);
