@@ -23,7 +23,8 @@
 //! `--json FILE` writes every figure.
 
 use ldpm_engine::build;
-use ldpm_engine::integrator::Integrator;
+use ldpm_engine::exec::Exec;
+use ldpm_engine::integrator::{IntegratorSpec, Stepper};
 use ldpm_engine::material::MaterialKernel;
 use ldpm_engine::mesh::{MeshContext, MeshSource};
 use ldpm_engine::model::{Domain, ForceStats, Model};
@@ -528,7 +529,7 @@ fn default_gc_scenes(quick: bool) -> Vec<PathBuf> {
 /// (part name, facets, force counters) of each part of an integrator.
 type PartStats = (String, usize, ForceStats);
 
-fn force_stats(integrator: &dyn Integrator) -> Vec<PartStats> {
+fn force_stats(integrator: &dyn Stepper) -> Vec<PartStats> {
     integrator
         .parts()
         .iter()
@@ -566,20 +567,20 @@ fn gc_speedup(
         .min(parsed.duration.0);
     let mesh = Scene::build_mesh(&parsed, &text, &file, &dir).map_err(|e| e.to_string())?;
     let cd_spec = format!("CentralDifference(dt: {dt:?})");
+    let exec = Exec::with_threads(threads).map_err(|e| e.to_string())?;
     // A prepared scene with the given integrator (None: the scene's).
     let prepared_for = |integrator: Option<&str>, duration: f64| -> Result<run::Prepared, String> {
         let mut p = Scene::parse(&text, &file, reg).map_err(|e| e.to_string())?;
         if let Some(spec) = integrator {
-            p.integrator = parse_spec::<dyn Integrator>(reg, spec)
+            p.integrator = parse_spec::<dyn IntegratorSpec>(reg, spec)
                 .map_err(|e| format!("integrator '{spec}': {e}"))?;
         }
         p.duration = Positive(duration);
         let scene = Scene::compile_with_mesh(p, Some(mesh.clone()), &text, &file, path, &dir)
             .map_err(|e| e.to_string())?;
-        run::prepare(scene).map_err(|e| e.1)
+        run::prepare(scene, &exec).map_err(|e| e.1)
     };
     let prepared = |integrator: Option<&str>| prepared_for(integrator, duration);
-    let pool = pool(threads)?;
     let mut out = GcResult {
         scene: file.clone(),
         threads,
@@ -589,13 +590,18 @@ fn gc_speedup(
     };
     let mut cd = prepared(Some(&cd_spec))?;
     let mut gc = prepared(None)?;
-    let m = (gc.integrator.macro_step() / dt).round().max(1.0) as u64;
-    let steps = (duration / gc.integrator.macro_step()).round().max(2.0) as u64;
+    let m = (gc.stepper.macro_step() / dt).round().max(1.0) as u64;
+    let steps = (duration / gc.stepper.macro_step()).round().max(2.0) as u64;
     {
         let model = &gc.scene.model;
         out.particles = model.n_particles();
         out.facets = model.facets.len();
-        out.facets_s = gc.partition.in_s.iter().filter(|&&b| b).count();
+        let levels = gc.levels();
+        out.facets_s = if levels.len() > 1 {
+            levels[0].facets
+        } else {
+            0
+        };
         out.f = out.facets_s as f64 / out.facets.max(1) as f64;
         out.m = m as usize;
         out.ideal = 1.0 / (out.f + (1.0 - out.f) / out.m as f64);
@@ -605,27 +611,27 @@ fn gc_speedup(
     // then slows both alike. The first coarse step (warm-up) is not timed.
     let block = (steps / 50).max(1);
     let (mut t_cd, mut t_gc, mut a_cd, mut a_gc) = (0.0, 0.0, 0, 0);
-    let (h_cd, h_gc) = (cd.integrator.macro_step(), gc.integrator.macro_step());
+    let (h_cd, h_gc) = (cd.stepper.macro_step(), gc.stepper.macro_step());
     let mut before: Option<(Vec<PartStats>, Vec<PartStats>)> = None;
-    pool.install(|| {
+    exec.install(|| {
         let mut k = 0;
         while k < steps {
             let b = if k == 0 { 1 } else { block.min(steps - k) };
             let a0 = allocations();
             let t0 = Instant::now();
             for q in k * m..(k + b) * m {
-                cd.integrator.advance(q as f64 * h_cd);
+                cd.stepper.advance(q as f64 * h_cd);
             }
             let secs = t0.elapsed().as_secs_f64();
             let a1 = allocations();
             let t1 = Instant::now();
             for q in k..k + b {
-                gc.integrator.advance(q as f64 * h_gc);
+                gc.stepper.advance(q as f64 * h_gc);
             }
             let secs_gc = t1.elapsed().as_secs_f64();
             let a2 = allocations();
             if k == 0 {
-                before = Some((force_stats(&*cd.integrator), force_stats(&*gc.integrator)));
+                before = Some((force_stats(&*cd.stepper), force_stats(&*gc.stepper)));
             } else {
                 t_cd += secs;
                 t_gc += secs_gc;
@@ -636,7 +642,7 @@ fn gc_speedup(
         }
     });
     let before = before.expect("warm-up step");
-    let parts_of = |i: &dyn Integrator, b: Vec<PartStats>| -> Vec<PartForces> {
+    let parts_of = |i: &dyn Stepper, b: Vec<PartStats>| -> Vec<PartForces> {
         force_stats(i)
             .into_iter()
             .zip(b)
@@ -653,9 +659,9 @@ fn gc_speedup(
             })
             .collect()
     };
-    let parts_cd = parts_of(&*cd.integrator, before.0);
-    let parts_gc = parts_of(&*gc.integrator, before.1);
-    let gc_name = gc.scene.file.integrator.name.clone();
+    let parts_cd = parts_of(&*cd.stepper, before.0);
+    let parts_gc = parts_of(&*gc.stepper, before.1);
+    let gc_name = gc.integrator.clone();
     drop((cd, gc));
     for (which, spec, secs, allocs, parts) in [
         ("CD", Some(cd_spec.as_str()), t_cd, a_cd, parts_cd),
@@ -670,11 +676,11 @@ fn gc_speedup(
             // so what the run allocates once (outputs, monitor taps, summary) cancels.
             let half = prepared_for(spec, 0.5 * duration)?;
             let a0 = allocations();
-            let s_half = pool.install(|| run::run(half, &opts));
+            let s_half = run::run(half, &opts, &exec);
             let a_half = allocations() - a0;
             let prep = prepared(spec)?;
             let a0 = allocations();
-            let s = pool.install(|| run::run(prep, &opts));
+            let s = run::run(prep, &opts, &exec);
             let a_full = allocations() - a0;
             let allocs =
                 (a_full as f64 - a_half as f64) / (s.steps as f64 - s_half.steps as f64).max(1.0);

@@ -11,7 +11,8 @@
 //! over its quantities. A quantity whose reference stays below 1e-12 (SI units: 1 pm, 1 pN,
 //! 1 pJ) is not scored: a relative error of round-off is meaningless.
 
-use ldpm_engine::integrator::Integrator;
+use ldpm_engine::exec::Exec;
+use ldpm_engine::integrator::IntegratorSpec;
 use ldpm_engine::registry::Registry;
 use ldpm_engine::run::{self, History, RunOptions, Status, Summary};
 use ldpm_engine::scenario::{parse_spec, Analytic, Scene};
@@ -19,6 +20,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Arguments of `ldpm compare`.
 #[derive(clap::Args, Debug, Default)]
@@ -170,33 +172,26 @@ fn errors_against(
     })
 }
 
-fn run_one(
-    text: &str,
-    file: &str,
-    path: &Path,
-    dir: &Path,
-    reg: &Registry,
-    mesh: &ldpm_engine::mesh::MeshData,
-    spec: &str,
-) -> Result<Summary, String> {
-    let mut parsed = Scene::parse(text, file, reg).map_err(|e| e.to_string())?;
-    parsed.integrator =
-        parse_spec::<dyn Integrator>(reg, spec).map_err(|e| format!("integrator '{spec}': {e}"))?;
-    let scene = Scene::compile_with_mesh(parsed, Some(mesh.clone()), text, file, path, dir)
-        .map_err(|e| e.to_string())?;
+/// Build a stepper of `spec` on the compiled scene (shared by every run) and run it.
+fn run_one(scene: &Arc<Scene>, reg: &Registry, spec: &str, exec: &Exec) -> Result<Summary, String> {
+    let integrator = parse_spec::<dyn IntegratorSpec>(reg, spec)
+        .map_err(|e| format!("integrator '{spec}': {e}"))?;
     let opts = RunOptions {
         no_files: true,
         keep_history: true,
         ..Default::default()
     };
-    Ok(match run::prepare(scene) {
-        Ok(p) => run::run(p, &opts),
-        Err((status, msg)) => Summary::failed(file, status, msg),
-    })
+    let file = scene.path.display().to_string();
+    Ok(
+        match run::prepare_with(scene, &integrator.name, &*integrator.value, exec) {
+            Ok(p) => run::run(p, &opts, exec),
+            Err((status, msg)) => Summary::failed(&file, status, msg),
+        },
+    )
 }
 
 /// Run the comparison: returns one row per run, prints nothing.
-pub fn compare(args: &CompareArgs, reg: &Registry) -> Result<Vec<CompareRow>, String> {
+pub fn compare(args: &CompareArgs, reg: &Registry, exec: &Exec) -> Result<Vec<CompareRow>, String> {
     let path = &args.scene;
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path)
@@ -218,9 +213,8 @@ pub fn compare(args: &CompareArgs, reg: &Registry) -> Result<Vec<CompareRow>, St
         );
     }
     for s in &specs {
-        parse_spec::<dyn Integrator>(reg, s).map_err(|e| format!("integrator '{s}': {e}"))?;
+        parse_spec::<dyn IntegratorSpec>(reg, s).map_err(|e| format!("integrator '{s}': {e}"))?;
     }
-    let mesh = Scene::build_mesh(&parsed, &text, &file, &dir).map_err(|e| e.to_string())?;
     let monitors: Vec<String> = parsed
         .monitors
         .iter()
@@ -246,7 +240,7 @@ pub fn compare(args: &CompareArgs, reg: &Registry) -> Result<Vec<CompareRow>, St
             None => {
                 let mut best: Option<(usize, f64)> = None;
                 for (k, s) in specs.iter().enumerate() {
-                    let p = parse_spec::<dyn Integrator>(reg, s)?;
+                    let p = parse_spec::<dyn IntegratorSpec>(reg, s)?;
                     if p.name == "CentralDifference" {
                         let dt = p.value.fine_step();
                         if best.is_none_or(|b| dt < b.1) {
@@ -263,15 +257,18 @@ pub fn compare(args: &CompareArgs, reg: &Registry) -> Result<Vec<CompareRow>, St
             }
         }
     }
+    // One model for every run: each integrator builds its own stepper on it.
+    let scene =
+        Arc::new(Scene::compile(parsed, &text, &file, path, &dir).map_err(|e| e.to_string())?);
     let mut summaries = Vec::new();
     for s in &specs {
         eprintln!("compare: running {s}");
-        summaries.push(run_one(&text, &file, path, &dir, reg, &mesh, s)?);
+        summaries.push(run_one(&scene, reg, s, exec)?);
     }
     let reference = match (&extra_ref, ref_index) {
         (Some(r), _) => {
             eprintln!("compare: running the reference {r}");
-            Some(run_one(&text, &file, path, &dir, reg, &mesh, r)?)
+            Some(run_one(&scene, reg, r, exec)?)
         }
         (None, Some(k)) => Some(summaries[k].clone()),
         _ => None,
@@ -336,7 +333,7 @@ pub fn compare(args: &CompareArgs, reg: &Registry) -> Result<Vec<CompareRow>, St
             errors,
             reference: is_ref,
             pareto: false,
-            interface_energy: s.interface_energy,
+            interface_energy: s.diagnostic("interface_energy"),
         });
     }
     // Pareto front of (wall time, L2 error) among scored runs.
@@ -514,8 +511,8 @@ pub fn svg(rows: &[CompareRow]) -> String {
 }
 
 /// `ldpm compare`: run, write compare.csv, compare.svg (and JSON), print the table.
-pub fn command(args: &CompareArgs, reg: &Registry) -> Result<String, String> {
-    let rows = compare(args, reg)?;
+pub fn command(args: &CompareArgs, reg: &Registry, exec: &Exec) -> Result<String, String> {
+    let rows = compare(args, reg, exec)?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let c = args.out.join("compare.csv");
     std::fs::write(&c, csv(&rows)).map_err(|e| format!("{}: {e}", c.display()))?;

@@ -3,7 +3,7 @@
 
 pub mod compare;
 
-use ldpm_engine::integrator::Partition;
+use ldpm_engine::exec::Exec;
 use ldpm_engine::registry::Registry;
 use ldpm_engine::run::{self, Prepared, RunOptions, Status, Summary};
 use ldpm_engine::scenario::{Scene, SceneError};
@@ -55,15 +55,10 @@ pub fn list_text(reg: &Registry) -> String {
     s
 }
 
-/// Load and prepare a scene (no time step taken).
-pub fn prepare(path: &Path, reg: &Registry) -> Result<Prepared, (Status, String)> {
+/// Load and prepare a scene (no time step taken); set-up work runs on `exec`.
+pub fn prepare(path: &Path, reg: &Registry, exec: &Exec) -> Result<Prepared, (Status, String)> {
     let scene = Scene::load(path, reg).map_err(|e: SceneError| (Status::Error, e.to_string()))?;
-    run::prepare(scene)
-}
-
-fn partition_counts(p: &Partition) -> (usize, usize) {
-    let s = p.in_s.iter().filter(|&&b| b).count();
-    (s, p.in_s.len() - s)
+    run::prepare(scene, exec)
 }
 
 /// The report `ldpm check` prints.
@@ -128,51 +123,52 @@ pub fn check_text(prep: &Prepared) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let (ns, nl) = partition_counts(&prep.partition);
-    let info = prep.partition.analyse(m).ok();
+    let levels = prep.levels();
     let _ = writeln!(
         s,
-        "integrator: {}; splitter: {}: S {} facets, L {} facets, {} interface particles",
-        sc.file.integrator.name,
+        "integrator: {}; splitter: {}: {} level(s) in its plan, {} built",
+        prep.integrator,
         prep.splitter,
-        ns,
-        nl,
-        info.as_ref().map_or(0, |i| i.interface.len())
+        prep.plan.n_levels,
+        levels.len()
     );
     if prep.closed_over_tets > 0 {
         let _ = writeln!(
             s,
-            "  {} facets moved into S so that no tet is split between S and L (its volumetric strain needs all four nodes)",
+            "  {} facets moved to a finer level so that no tet is split across levels (its volumetric strain needs all four nodes)",
             prep.closed_over_tets
         );
     }
-    if ns > 0 {
-        let f = ns as f64 / (ns + nl) as f64;
-        let mr = (prep.integrator.macro_step() / prep.integrator.fine_step()).round();
+    let finest = levels.iter().map(|l| l.dt).fold(f64::INFINITY, f64::min);
+    for (k, l) in levels.iter().enumerate() {
         let _ = writeln!(
             s,
-            "  ideal speedup 1/(f + (1-f)/m) = {:.3} (f = {f:.4}, m = {mr})",
-            1.0 / (f + (1.0 - f) / mr)
+            "level {k}: {} facets, {} particles, step {:.4e} s ({}x the finest), guaranteed stable step {:.4e} s, margin {:.3}",
+            l.facets,
+            l.particles,
+            l.dt,
+            (l.dt / finest).round(),
+            l.stable_step,
+            l.stable_step / l.dt
         );
     }
-    let parts = prep.integrator.parts();
-    for (k, part) in parts.iter().enumerate() {
-        // `prepare` already computed the guaranteed bound of every part it checked.
-        let g = prep
-            .stable
-            .iter()
-            .find(|s| s.0 == part.name)
-            .map_or_else(|| stability::gershgorin(part.domain), |s| s.1);
-        let pw = stability::power_iteration(part.domain, 200);
-        let used = prep
-            .used
-            .iter()
-            .find(|u| u.0 == part.name)
-            .map_or(0.0, |u| u.1);
+    if levels.len() > 1 {
         let _ = writeln!(
             s,
-            "part {}: {} particles, {} facets",
+            "  ideal speedup over central difference at the finest step, 1/Σ(f_k/M_k) = {:.3}",
+            run::LevelSummary::speedup_ideal(&levels)
+        );
+    }
+    let parts = prep.stepper.parts();
+    for (part, check) in parts.iter().zip(&prep.checks) {
+        let g = check.stable;
+        let pw = stability::power_iteration(part.domain, 200);
+        let used = check.dt_checked;
+        let _ = writeln!(
+            s,
+            "part {} (level {}): {} particles, {} facets",
             part.name,
+            part.level,
             part.domain.n_particles(),
             part.domain.facets.len()
         );
@@ -201,9 +197,8 @@ pub fn check_text(prep: &Prepared) -> String {
             fb as f64 / part.domain.facets.len().max(1) as f64,
             pb as f64 / part.domain.n_particles().max(1) as f64
         );
-        let _ = k;
     }
-    for d in prep.integrator.describe() {
+    for d in prep.stepper.describe() {
         let _ = writeln!(s, "{d}");
     }
     let hist_facets: usize = m
@@ -240,12 +235,11 @@ pub fn check_text(prep: &Prepared) -> String {
             ", no snapshots".into()
         }
     );
-    let n = (sc.file.duration.0 / prep.integrator.macro_step()).ceil();
     let _ = writeln!(
         s,
         "run: {} steps of {:.4e} s to t = {:.4e} s",
-        n,
-        prep.integrator.macro_step(),
+        prep.n_steps(),
+        prep.stepper.macro_step(),
         sc.file.duration.0
     );
     for p in &prep.problems {
@@ -254,10 +248,10 @@ pub fn check_text(prep: &Prepared) -> String {
     s
 }
 
-/// Run a scene file as `ldpm run` does; never panics on bad input.
-pub fn run_file(path: &Path, reg: &Registry, opts: &RunOptions) -> Summary {
-    match prepare(path, reg) {
-        Ok(p) => run::run(p, opts),
+/// Run a scene file as `ldpm run` does, on `exec`'s threads; never panics on bad input.
+pub fn run_file(path: &Path, reg: &Registry, opts: &RunOptions, exec: &Exec) -> Summary {
+    match prepare(path, reg, exec) {
+        Ok(p) => run::run(p, opts, exec),
         Err((status, msg)) => Summary::failed(&path.display().to_string(), status, msg),
     }
 }
@@ -298,12 +292,22 @@ pub fn summary_text(s: &Summary) -> String {
         0.0 - e.interface_work,
         s.energy_error_max
     );
-    if s.facets_s > 0 {
+    if s.levels.len() > 1 {
+        let counts: Vec<String> = s.levels.iter().map(|l| l.facets.to_string()).collect();
         let _ = writeln!(
             t,
-            "  subdomains: S {} facets, L {} facets; interface energy {:.4e} J; ideal speedup {:.3}",
-            s.facets_s, s.facets_l, s.interface_energy, s.speedup_ideal
+            "  levels: {} facets (finest first); ideal speedup {:.3}",
+            counts.join(" / "),
+            s.speedup_ideal
         );
+    }
+    if !s.diagnostics.is_empty() {
+        let d: Vec<String> = s
+            .diagnostics
+            .iter()
+            .map(|(k, v)| format!("{k} {v:.4e}"))
+            .collect();
+        let _ = writeln!(t, "  {}: {}", s.integrator, d.join(", "));
     }
     if !s.files.is_empty() {
         let _ = writeln!(t, "files in {}: {}", s.out_dir, s.files.join(", "));

@@ -5,6 +5,7 @@ mod cmd_facet;
 
 use clap::{Parser, Subcommand};
 use ldpm::{check_text, list_text, prepare, registry, run_file, summary_text};
+use ldpm_engine::exec::Exec;
 use ldpm_engine::run::{RunOptions, Status};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -64,15 +65,21 @@ static ALLOC: bench::CountingAlloc = bench::CountingAlloc;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Some(n) = cli.threads {
-        if let Err(e) = rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-        {
-            eprintln!("error: cannot set {n} threads: {e}");
-            return ExitCode::from(2);
-        }
-    }
+    let exec = match cli.threads {
+        Some(n) => match Exec::with_threads(n) {
+            Ok(e) => e,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        None => Exec::Current,
+    };
+    let cmd = cli.cmd;
+    exec.install(|| dispatch(cmd, &exec))
+}
+
+fn dispatch(cmd: Cmd, exec: &Exec) -> ExitCode {
     let reg = match registry() {
         Ok(r) => r,
         Err(e) => {
@@ -80,7 +87,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    match cli.cmd {
+    match cmd {
         Cmd::Bench(args) => match bench::run(&args, &reg) {
             Ok(_) => ExitCode::SUCCESS,
             Err(e) => {
@@ -112,7 +119,7 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Cmd::Compare(args) => match ldpm::compare::command(&args, &reg) {
+        Cmd::Compare(args) => match ldpm::compare::command(&args, &reg, exec) {
             Ok(text) => {
                 print!("{text}");
                 ExitCode::SUCCESS
@@ -126,7 +133,7 @@ fn main() -> ExitCode {
             print!("{}", list_text(&reg));
             ExitCode::SUCCESS
         }
-        Cmd::Check { scene } => match prepare(&scene, &reg) {
+        Cmd::Check { scene } => match prepare(&scene, &reg, exec) {
             Ok(p) => {
                 print!("{}", check_text(&p));
                 if p.refusal().is_some() {
@@ -154,7 +161,7 @@ fn main() -> ExitCode {
                 progress: true,
                 ..Default::default()
             };
-            let s = run_file(&scene, &reg, &opts);
+            let s = run_file(&scene, &reg, &opts, exec);
             if let Some(path) = summary {
                 let text = serde_json::to_string_pretty(&s).expect("summary serialises");
                 if let Err(e) = std::fs::write(&path, text) {

@@ -1,125 +1,11 @@
-//! Time integrators and subdomain splitters: the traits, the partition a splitter returns,
-//! and the per-domain state an integrator advances.
+//! Time integrators: a registered [`IntegratorSpec`] is plain parameters; building it against a
+//! model and a split plan gives the running [`Stepper`], which advances the state of its parts
+//! (one domain per level, or more) and reports its own diagnostics. This module also holds the
+//! per-domain [`State`] a stepper advances and its energy [`Ledger`].
 
-use crate::mesh::NO_TET;
+use crate::exec::Exec;
 use crate::model::{Domain, Model};
-
-/// Which facets run with the short step: `in_s[k]` for model facet `k`.
-///
-/// Plain data: the engine validates it (one entry per facet) and derives the particles of
-/// each side and the interface set from it.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Partition {
-    /// True for facets of the short-step subdomain S, false for L.
-    pub in_s: Vec<bool>,
-}
-
-/// The partition with its derived particle sets.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct PartitionInfo {
-    /// Model facet ids of S.
-    pub s_facets: Vec<u32>,
-    /// Model facet ids of L.
-    pub l_facets: Vec<u32>,
-    /// Model particles touched by S facets.
-    pub s_particles: Vec<u32>,
-    /// Model particles touched by L facets, plus particles touched by no facet.
-    pub l_particles: Vec<u32>,
-    /// Model particles touched by both sides.
-    pub interface: Vec<u32>,
-}
-
-impl Partition {
-    /// Move into S every facet of a tet that has a facet in S, when a material reads the tet
-    /// volumetric strain ε_V: ε_V of a tet is computed from its four nodes, and a domain
-    /// holds a tet only if it holds all four, so a tet split between S and L would leave
-    /// its facets without ε_V (the LDPM tet's twelve facets cover its six edges, so a tet
-    /// whose facets are all in S has all its nodes in S). Returns the number of facets
-    /// moved. Nothing moves for a model without volumetric coupling.
-    pub fn close_over_tets(&mut self, model: &Model) -> usize {
-        if !model.needs_volumetric_strain() || self.in_s.len() != model.facets.len() {
-            return 0;
-        }
-        let mut tet_in_s = vec![false; model.tets.len()];
-        for (k, &t) in model.facets.tet.iter().enumerate() {
-            if t != NO_TET && self.in_s[k] {
-                tet_in_s[t as usize] = true;
-            }
-        }
-        let mut moved = 0;
-        for (k, &t) in model.facets.tet.iter().enumerate() {
-            if t != NO_TET && !self.in_s[k] && tet_in_s[t as usize] {
-                self.in_s[k] = true;
-                moved += 1;
-            }
-        }
-        moved
-    }
-
-    /// Check the partition against the model and derive its particle sets.
-    pub fn analyse(&self, model: &Model) -> Result<PartitionInfo, String> {
-        let nf = model.facets.len();
-        if self.in_s.len() != nf {
-            return Err(format!(
-                "the splitter assigned {} facets but the model has {nf}",
-                self.in_s.len()
-            ));
-        }
-        let np = model.n_particles();
-        let (mut in_s, mut in_l) = (vec![false; np], vec![false; np]);
-        let (mut s_facets, mut l_facets) = (Vec::new(), Vec::new());
-        for k in 0..nf {
-            let (i, j) = (model.facets.i[k] as usize, model.facets.j[k] as usize);
-            if self.in_s[k] {
-                s_facets.push(k as u32);
-                in_s[i] = true;
-                in_s[j] = true;
-            } else {
-                l_facets.push(k as u32);
-                in_l[i] = true;
-                in_l[j] = true;
-            }
-        }
-        let mut s_particles = Vec::new();
-        let mut l_particles = Vec::new();
-        let mut interface = Vec::new();
-        for p in 0..np {
-            if in_s[p] {
-                s_particles.push(p as u32);
-            }
-            if in_l[p] || !in_s[p] {
-                l_particles.push(p as u32);
-            }
-            if in_s[p] && in_l[p] {
-                interface.push(p as u32);
-            }
-        }
-        Ok(PartitionInfo {
-            s_facets,
-            l_facets,
-            s_particles,
-            l_particles,
-            interface,
-        })
-    }
-}
-
-/// What a splitter may use besides the model.
-#[derive(Clone, Copy, Debug)]
-pub struct SplitContext {
-    /// The integrator's fine step Δt [s].
-    pub dt: f64,
-}
-
-/// A plugin that decides which facets run with the short step.
-pub trait SubdomainSplitter: Send + Sync {
-    /// Partition the model's facets.
-    fn split(&self, model: &Model, ctx: &SplitContext) -> Result<Partition, String>;
-    /// The step ratio this splitter derives, if it derives one (e.g. from stable steps).
-    fn suggested_ratio(&self, _model: &Model, _ctx: &SplitContext) -> Option<usize> {
-        None
-    }
-}
+use crate::plan::{PlanError, SplitPlan};
 
 /// Running totals of the energy ledger of one domain [J].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -240,127 +126,92 @@ pub struct KineticEnergies {
     pub shadow: f64,
 }
 
-/// One subdomain and its state, as an integrator exposes it.
+/// One domain and its state, as a stepper exposes it.
 #[derive(Clone, Copy)]
 pub struct Part<'a> {
-    /// Name for messages ("whole", "S", "L").
+    /// Name for messages ("whole", "S", "L", "level 2").
     pub name: &'static str,
+    /// The time level it runs on (0 = finest).
+    pub level: usize,
     /// The domain.
     pub domain: &'a Domain,
     /// Its state.
     pub state: &'a State,
 }
 
-/// The parts of an integrator, held inline for one or two parts so that reading them in
-/// the step loop allocates nothing; an integrator with more parts returns [`Parts::Many`].
-/// Dereferences to `[Part]`.
-#[derive(Clone, Default)]
-pub enum Parts<'a> {
-    /// No parts (before [`Integrator::setup`]).
-    #[default]
-    Empty,
-    /// One domain (single-step integrators).
-    One([Part<'a>; 1]),
-    /// Two domains (S and L of a two-domain multi-time-step integrator).
-    Two([Part<'a>; 2]),
-    /// Any number of domains (allocates; for integrators with more than two).
-    Many(Vec<Part<'a>>),
-}
+/// The parts of a stepper: up to three are held inline, so reading them after every step
+/// allocates nothing.
+pub type Parts<'a> = smallvec::SmallVec<[Part<'a>; 3]>;
 
-impl<'a> std::ops::Deref for Parts<'a> {
-    type Target = [Part<'a>];
-    fn deref(&self) -> &[Part<'a>] {
-        match self {
-            Parts::Empty => &[],
-            Parts::One(p) => p,
-            Parts::Two(p) => p,
-            Parts::Many(p) => p,
-        }
-    }
-}
-
-impl<'a> From<Vec<Part<'a>>> for Parts<'a> {
-    fn from(v: Vec<Part<'a>>) -> Self {
-        Parts::Many(v)
-    }
-}
-
-impl<'a> IntoIterator for Parts<'a> {
-    type Item = Part<'a>;
-    type IntoIter = PartsIter<'a>;
-    fn into_iter(self) -> PartsIter<'a> {
-        PartsIter {
-            parts: self,
-            next: 0,
-        }
-    }
-}
-
-impl<'a, 'b> IntoIterator for &'b Parts<'a> {
-    type Item = &'b Part<'a>;
-    type IntoIter = std::slice::Iter<'b, Part<'a>>;
-    fn into_iter(self) -> Self::IntoIter {
-        self.iter()
-    }
-}
-
-/// Iterator over [`Parts`] by value.
-pub struct PartsIter<'a> {
-    parts: Parts<'a>,
-    next: usize,
-}
-
-impl<'a> Iterator for PartsIter<'a> {
-    type Item = Part<'a>;
-    fn next(&mut self) -> Option<Part<'a>> {
-        let p = self.parts.get(self.next).copied();
-        self.next += 1;
-        p
-    }
-}
-
-/// A step size an integrator uses on a domain, to be checked against its stable step.
+/// A step size a stepper uses on a part, to be checked against the part's stable step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepUse {
-    /// Index of the part (as in [`Integrator::parts`]).
+    /// Index of the part (as in [`Stepper::parts`]).
     pub part: usize,
-    /// The step used on it [s].
+    /// The step to compare with the part's guaranteed stable step [s] (the step itself for
+    /// central difference; Δt√(2γ) for explicit Newmark with γ > ½).
     pub dt: f64,
 }
 
-/// Interface diagnostics of a multi-domain integrator.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct InterfaceReport {
-    /// Work of the multipliers on both sides [J] (energy lost or gained at the interface).
-    pub interface_energy: f64,
-    /// Largest velocity jump across the interface [m/s].
-    pub velocity_jump: f64,
-    /// Largest displacement drift across the interface [m].
-    pub displacement_drift: f64,
+/// Why a stepper cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// The split plan does not fit the model.
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    /// The integrator cannot run a plan with this many levels.
+    #[error("the splitter's plan has {levels} levels but {integrator} runs at most {max}{hint}")]
+    Levels {
+        /// Integrator name.
+        integrator: &'static str,
+        /// Levels in the plan.
+        levels: usize,
+        /// Levels the integrator runs.
+        max: usize,
+        /// What to do instead (starts with "; " or is empty).
+        hint: &'static str,
+    },
+    /// Anything else, in words.
+    #[error("{0}")]
+    Invalid(String),
 }
 
-/// A time integrator.
-pub trait Integrator: Send {
-    /// The fine step Δt [s].
+/// A time integrator's parameters, as registered and written in a scene: plain data. Building
+/// it gives the running [`Stepper`]; one spec can build any number of steppers (`ldpm compare`).
+pub trait IntegratorSpec: Send + Sync {
+    /// The finest step Δt [s] (what a splitter is told).
     fn fine_step(&self) -> f64;
-    /// Time advanced by one call of [`Integrator::advance`] [s].
+    /// Build the stepper for `model` on the levels of `plan` (already validated and closed over
+    /// tets), with initial accelerations at t = 0. Parallel set-up work runs on `exec`.
+    fn build(
+        &self,
+        model: &Model,
+        plan: &SplitPlan,
+        exec: &Exec,
+    ) -> Result<Box<dyn Stepper>, BuildError>;
+}
+
+/// A running integrator: the state of its parts and how to advance it.
+pub trait Stepper: Send {
+    /// Time advanced by one call of [`Stepper::advance`] [s].
     fn macro_step(&self) -> f64;
-    /// The step ratio m suggested by the scene's splitter
-    /// ([`SubdomainSplitter::suggested_ratio`]), given once before [`Integrator::setup`]: a
-    /// multi-time-step integrator whose scene leaves its ratio out uses it. Default: ignored.
-    fn suggest_ratio(&mut self, _ratio: Option<usize>) {}
-    /// Build domains and initial accelerations at t = 0.
-    fn setup(&mut self, model: &Model, partition: &Partition) -> Result<(), String>;
     /// Advance from time `t` to `t + macro_step()`.
     fn advance(&mut self, t: f64);
-    /// The domains and their states (read after every step: must not allocate for one or
-    /// two parts).
+    /// The domains and their states (read after every step; must not allocate for up to three
+    /// parts).
     fn parts(&self) -> Parts<'_>;
-    /// The step sizes used on each part.
+    /// The step sizes used on each part, for the stability check.
     fn step_uses(&self) -> Vec<StepUse>;
-    /// Interface diagnostics (multi-domain integrators).
-    fn interface(&self) -> Option<InterfaceReport> {
-        None
+    /// Names of this integrator's own history columns (after the energy columns).
+    fn columns(&self) -> &'static [&'static str] {
+        &[]
+    }
+    /// Append the current values of [`Stepper::columns`] to `row` (one per column, no
+    /// allocation: `row` has room).
+    fn record(&self, _row: &mut Vec<f64>) {}
+    /// Named diagnostics for the run summary (e.g. the interface energy [J]).
+    fn report(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
     }
     /// Lines for `ldpm check` describing what was built.
     fn describe(&self) -> Vec<String> {

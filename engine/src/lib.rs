@@ -12,7 +12,9 @@
 //! - [`model`]: the model and its computational [`model::Domain`]s (force assembly).
 //! - [`kinematics`]: displacement jump and facet strains (§4).
 //! - [`material`]: the facet-law trait and the fused per-range kernel.
-//! - [`integrator`]: integrator and splitter traits, partitions, state, energy ledger.
+//! - [`plan`]: split plans: a time level per facet, the splitter trait, the ideal speedup.
+//! - [`integrator`]: integrator specs and the steppers they build, state, energy ledger.
+//! - [`exec`]: the thread pool a run uses, as a handle.
 //! - [`explicit`]: the central-difference step in stages shared by the integrators.
 //! - [`stability`]: Gershgorin bound and power-iteration estimate of the stable step.
 //! - [`run`]: the time loop, health checks, outputs and run summary.
@@ -24,6 +26,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod build;
+pub mod exec;
 pub mod explicit;
 pub mod facet_driver;
 pub mod integrator;
@@ -33,6 +36,7 @@ pub mod material_check;
 pub mod mesh;
 pub mod model;
 pub mod output;
+pub mod plan;
 pub mod registry;
 pub mod run;
 pub mod scenario;

@@ -10,9 +10,10 @@
 //! [`Spec`] reads the name as an identifier and hands the parenthesised fields to the
 //! registered builder, so errors keep their line and column.
 
-use crate::integrator::{Integrator, SubdomainSplitter};
+use crate::integrator::IntegratorSpec;
 use crate::material::MaterialKernel;
 use crate::mesh::MeshSource;
+use crate::plan::SubdomainSplitter;
 use serde::de::{self, DeserializeSeed, Deserializer, EnumAccess, VariantAccess, Visitor};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
@@ -121,7 +122,7 @@ macro_rules! kind {
 
 kind!(dyn MeshSource, MeshSource, meshes);
 kind!(dyn MaterialKernel, Material, materials);
-kind!(dyn Integrator, Integrator, integrators);
+kind!(dyn IntegratorSpec, Integrator, integrators);
 kind!(dyn SubdomainSplitter, SubdomainSplitter, splitters);
 
 /// All known plugins, by kind and name (sorted).
@@ -129,7 +130,7 @@ kind!(dyn SubdomainSplitter, SubdomainSplitter, splitters);
 pub struct Registry {
     meshes: BTreeMap<&'static str, Registration<dyn MeshSource>>,
     materials: BTreeMap<&'static str, Registration<dyn MaterialKernel>>,
-    integrators: BTreeMap<&'static str, Registration<dyn Integrator>>,
+    integrators: BTreeMap<&'static str, Registration<dyn IntegratorSpec>>,
     splitters: BTreeMap<&'static str, Registration<dyn SubdomainSplitter>>,
 }
 
@@ -148,7 +149,7 @@ impl Registry {
         for reg in inventory::iter::<Registration<dyn MaterialKernel>> {
             r.add(*reg)?;
         }
-        for reg in inventory::iter::<Registration<dyn Integrator>> {
+        for reg in inventory::iter::<Registration<dyn IntegratorSpec>> {
             r.add(*reg)?;
         }
         for reg in inventory::iter::<Registration<dyn SubdomainSplitter>> {
@@ -194,7 +195,7 @@ impl Registry {
         }
         push::<dyn MeshSource>(self, &mut v);
         push::<dyn MaterialKernel>(self, &mut v);
-        push::<dyn Integrator>(self, &mut v);
+        push::<dyn IntegratorSpec>(self, &mut v);
         push::<dyn SubdomainSplitter>(self, &mut v);
         v
     }
@@ -212,7 +213,7 @@ impl Registry {
         }
         push::<dyn MeshSource>(self, &mut v);
         push::<dyn MaterialKernel>(self, &mut v);
-        push::<dyn Integrator>(self, &mut v);
+        push::<dyn IntegratorSpec>(self, &mut v);
         push::<dyn SubdomainSplitter>(self, &mut v);
         v
     }
@@ -391,14 +392,14 @@ macro_rules! material_registration {
 #[macro_export]
 macro_rules! integrator_registration {
     ($name:expr, $ty:ty) => {
-        $crate::__registration!(dyn $crate::integrator::Integrator, $name, $ty)
+        $crate::__registration!(dyn $crate::integrator::IntegratorSpec, $name, $ty)
     };
 }
 /// The [`Registration`] of a splitter type.
 #[macro_export]
 macro_rules! splitter_registration {
     ($name:expr, $ty:ty) => {
-        $crate::__registration!(dyn $crate::integrator::SubdomainSplitter, $name, $ty)
+        $crate::__registration!(dyn $crate::plan::SubdomainSplitter, $name, $ty)
     };
 }
 /// The [`Registration`] of a mesh source type.

@@ -18,10 +18,11 @@
 //! built) point at the place in the file that caused them.
 
 use crate::build::{self, MaterialAssign};
-use crate::integrator::{Integrator, SubdomainSplitter};
+use crate::integrator::IntegratorSpec;
 use crate::material::MaterialKernel;
 use crate::mesh::{DofKind, MeshContext, MeshSource};
 use crate::model::{Constraint, Load, Model, Motion, Ramp};
+use crate::plan::SubdomainSplitter;
 use crate::registry::{with_registry, Registry, Spec};
 use crate::sets::Selector;
 use serde::de::{self, Deserializer};
@@ -295,7 +296,7 @@ pub struct SceneFile {
     #[serde(default)]
     pub initial: Vec<InitialVelocity>,
     /// Time integrator, e.g. `CentralDifference(dt: 1e-7)`.
-    pub integrator: Spec<dyn Integrator>,
+    pub integrator: Spec<dyn IntegratorSpec>,
     /// Subdomain splitter, e.g. `Region(shape: Box(...))`; default `Single()`.
     #[serde(default, deserialize_with = "some")]
     pub splitter: Option<Spec<dyn SubdomainSplitter>>,

@@ -2,16 +2,19 @@
 //!
 //! u_{n+1} = u_n + Δt v_n + ½Δt² a_n;  a_{n+1} = M⁻¹(f_ext − f_int(u_{n+1}) − cMv_{n+1});
 //! v_{n+1} = v_n + ½Δt (a_n + a_{n+1}), with optional mass-proportional damping C = cM.
-//! One domain holds the whole model; the splitter's partition is ignored.
+//! One domain holds the whole model at one level; the levels of the splitter's plan are not
+//! used (a plan with several levels is accepted, and `ldpm check` says it is ignored).
 
+use ldpm_engine::exec::Exec;
 use ldpm_engine::explicit;
-use ldpm_engine::integrator::{Integrator, Part, Partition, Parts, State, StepUse};
+use ldpm_engine::integrator::{BuildError, IntegratorSpec, Part, Parts, State, StepUse, Stepper};
 use ldpm_engine::model::{Domain, Model};
+use ldpm_engine::plan::SplitPlan;
 use ldpm_engine::registry::{ParamDoc, Plugin};
 use serde::Deserialize;
 
-/// Central difference on the whole model.
-#[derive(Deserialize)]
+/// Central difference on the whole model: the parameters.
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CentralDifference {
     /// Time step Δt [s].
@@ -19,21 +22,14 @@ pub struct CentralDifference {
     /// Mass-proportional damping coefficient c [1/s] (C = cM); default 0.
     #[serde(default)]
     pub damping: f64,
-    #[serde(skip)]
-    run: Option<(Domain, State)>,
 }
 
 impl CentralDifference {
     /// A central-difference integrator with step `dt` [s] and damping `damping` [1/s].
     pub fn new(dt: f64, damping: f64) -> Self {
-        CentralDifference {
-            dt,
-            damping,
-            run: None,
-        }
+        CentralDifference { dt, damping }
     }
 }
-
 impl Plugin for CentralDifference {
     const SUMMARY: &'static str =
         "explicit central difference (Newmark beta = 0, gamma = 1/2) on the whole model";
@@ -62,39 +58,69 @@ impl Plugin for CentralDifference {
     }
 }
 
-impl Integrator for CentralDifference {
+/// The running central-difference integrator: one domain holding the whole model.
+pub struct CentralDifferenceStepper {
+    domain: Domain,
+    state: State,
+    damping: f64,
+    /// Levels of the splitter's plan (ignored: one domain at Δt).
+    plan_levels: usize,
+}
+
+impl IntegratorSpec for CentralDifference {
     fn fine_step(&self) -> f64 {
         self.dt
     }
-    fn macro_step(&self) -> f64 {
-        self.dt
+    fn build(
+        &self,
+        model: &Model,
+        plan: &SplitPlan,
+        _exec: &Exec,
+    ) -> Result<Box<dyn Stepper>, BuildError> {
+        let mut domain = Domain::whole(model);
+        let mut state = State::zeros(domain.n_dofs(), self.dt);
+        explicit::initialize(&mut domain, &mut state, 0.0, self.damping);
+        Ok(Box::new(CentralDifferenceStepper {
+            domain,
+            state,
+            damping: self.damping,
+            plan_levels: plan.n_levels,
+        }))
     }
-    fn setup(&mut self, model: &Model, _partition: &Partition) -> Result<(), String> {
-        let mut d = Domain::whole(model);
-        let mut s = State::zeros(d.n_dofs(), self.dt);
-        explicit::initialize(&mut d, &mut s, 0.0, self.damping);
-        self.run = Some((d, s));
-        Ok(())
+}
+
+impl Stepper for CentralDifferenceStepper {
+    fn macro_step(&self) -> f64 {
+        self.state.dt
     }
     fn advance(&mut self, t: f64) {
-        let (d, s) = self.run.as_mut().expect("setup before advance");
-        explicit::step(d, s, t, self.damping);
+        explicit::step(&mut self.domain, &mut self.state, t, self.damping);
     }
     fn parts(&self) -> Parts<'_> {
-        match &self.run {
-            Some((d, s)) => Parts::One([Part {
-                name: "whole",
-                domain: d,
-                state: s,
-            }]),
-            None => Parts::Empty,
-        }
+        let mut parts = Parts::new();
+        parts.push(Part {
+            name: "whole",
+            level: 0,
+            domain: &self.domain,
+            state: &self.state,
+        });
+        parts
     }
     fn step_uses(&self) -> Vec<StepUse> {
         vec![StepUse {
             part: 0,
-            dt: self.dt,
+            dt: self.state.dt,
         }]
+    }
+    fn describe(&self) -> Vec<String> {
+        if self.plan_levels > 1 {
+            vec![format!(
+                "CentralDifference: one domain at dt = {:.4e} s; the splitter's {} levels are not used",
+                self.state.dt, self.plan_levels
+            )]
+        } else {
+            Vec::new()
+        }
     }
 }
 

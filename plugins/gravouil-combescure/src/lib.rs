@@ -46,14 +46,25 @@
 // explicit stages do.
 #![allow(clippy::needless_range_loop)]
 
+use ldpm_engine::exec::Exec;
 use ldpm_engine::explicit;
-use ldpm_engine::integrator::{
-    Integrator, InterfaceReport, Part, Partition, Parts, State, StepUse,
-};
+use ldpm_engine::integrator::{BuildError, IntegratorSpec, Part, Parts, State, StepUse, Stepper};
 use ldpm_engine::model::{Domain, Model};
+use ldpm_engine::plan::SplitPlan;
 use ldpm_engine::registry::{ParamDoc, Plugin};
 use ldpm_engine::stability;
 use serde::{Deserialize, Deserializer};
+
+/// Interface diagnostics of a two-level run.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct InterfaceReport {
+    /// Work of the multipliers on both sides [J] (energy lost or gained at the interface).
+    pub interface_energy: f64,
+    /// Largest velocity jump across the interface now [m/s].
+    pub velocity_jump: f64,
+    /// Largest displacement drift across the interface now [m].
+    pub displacement_drift: f64,
+}
 
 /// How the mass and inertia of an interface particle are split between its two copies.
 ///
@@ -74,8 +85,9 @@ pub enum MassSplit {
     Stiffness,
 }
 
-/// Gravouil–Combescure multi-time-step integrator on subdomains S (Δt) and L (mΔt).
-#[derive(Deserialize)]
+/// Gravouil–Combescure multi-time-step integrator on subdomains S (Δt) and L (mΔt): the
+/// parameters. [`GravouilCombescure::stepper`] builds the running integrator.
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GravouilCombescure {
     /// Fine step Δt of subdomain S [s].
@@ -95,10 +107,6 @@ pub struct GravouilCombescure {
     /// Mass split of interface particles; default `Balanced`.
     #[serde(default)]
     pub mass_split: MassSplit,
-    #[serde(skip)]
-    suggested: Option<usize>,
-    #[serde(skip)]
-    run: Option<Box<Run>>,
 }
 
 fn half() -> f64 {
@@ -165,7 +173,11 @@ struct Built {
     facets_l: usize,
 }
 
-struct Run {
+/// The running Gravouil–Combescure integrator: the two subdomains, their interface and the
+/// parameters it was built with.
+pub struct GravouilCombescureStepper {
+    /// The parameters.
+    spec: GravouilCombescure,
     /// Subdomain L (coarse step mΔt); the whole model when S is empty.
     l: Sub,
     /// Subdomain S (fine step Δt), if any facet is in S.
@@ -185,37 +197,45 @@ impl GravouilCombescure {
             gamma_l: 0.5,
             damping: 0.0,
             mass_split: MassSplit::Balanced,
-            suggested: None,
-            run: None,
         }
     }
 
-    /// The ratio m in use (after setup), or the one setup would use.
+    fn coarse(&self, m: usize) -> f64 {
+        m as f64 * self.dt
+    }
+}
+
+impl GravouilCombescureStepper {
+    /// The ratio m in use.
     pub fn ratio_in_use(&self) -> usize {
-        match &self.run {
-            Some(r) => r.built.m,
-            None => self.ratio.or(self.suggested).unwrap_or(1),
-        }
+        self.built.m
     }
 
     /// Largest velocity jump |v_L − v_S| and displacement drift |u_L − u_S| over the interface
     /// DOFs seen at the coarse steps so far [m/s, m].
     pub fn interface_extremes(&self) -> (f64, f64) {
-        self.run
-            .as_ref()
-            .map_or((0.0, 0.0), |r| (r.link.max_jump, r.link.max_drift))
+        (self.link.max_jump, self.link.max_drift)
     }
 
     /// Number of multipliers (free interface DOFs) and of interface DOFs prescribed on both
     /// copies.
     pub fn multiplier_count(&self) -> (usize, usize) {
-        self.run
-            .as_ref()
-            .map_or((0, 0), |r| (r.link.dof_s.len(), r.link.pinned.len()))
+        (self.link.dof_s.len(), self.link.pinned.len())
     }
 
-    fn coarse(&self, m: usize) -> f64 {
-        m as f64 * self.dt
+    /// Interface diagnostics now (None with one subdomain).
+    pub fn interface(&self) -> Option<InterfaceReport> {
+        let s = self.s.as_ref()?;
+        let (mut jump, mut drift) = (0.0f64, 0.0f64);
+        for &(is, il) in &self.link.all {
+            jump = jump.max((self.l.state.v[il] - s.state.v[is]).abs());
+            drift = drift.max((self.l.state.u[il] - s.state.u[is]).abs());
+        }
+        Some(InterfaceReport {
+            interface_energy: -(s.state.ledger.interface_work + self.l.state.ledger.interface_work),
+            velocity_jump: jump,
+            displacement_drift: drift,
+        })
     }
 }
 
@@ -311,32 +331,74 @@ fn local_of(d: &Domain, p: u32) -> usize {
         .expect("interface particle in both domains")
 }
 
-impl Integrator for GravouilCombescure {
+impl IntegratorSpec for GravouilCombescure {
     fn fine_step(&self) -> f64 {
         self.dt
     }
 
-    fn macro_step(&self) -> f64 {
-        self.coarse(self.ratio_in_use())
+    fn build(
+        &self,
+        model: &Model,
+        plan: &SplitPlan,
+        _exec: &Exec,
+    ) -> Result<Box<dyn Stepper>, BuildError> {
+        Ok(Box::new(self.stepper(model, plan)?))
     }
+}
 
-    fn suggest_ratio(&mut self, ratio: Option<usize>) {
-        self.suggested = ratio;
-    }
-
-    fn setup(&mut self, model: &Model, partition: &Partition) -> Result<(), String> {
-        let info = partition.analyse(model)?;
-        let (m, ratio_source) = match (self.ratio, self.suggested) {
+impl GravouilCombescure {
+    /// Build the running integrator on a plan of one level (central difference with mΔt on
+    /// the whole model) or two (level 0 = S with Δt, level 1 = L with mΔt), with initial
+    /// accelerations at t = 0. The ratio m is the given one, else the splitter's suggestion.
+    pub fn stepper(
+        &self,
+        model: &Model,
+        plan: &SplitPlan,
+    ) -> Result<GravouilCombescureStepper, BuildError> {
+        if plan.n_levels > 2 {
+            return Err(BuildError::Levels {
+                integrator: "GravouilCombescure",
+                levels: plan.n_levels,
+                max: 2,
+                hint: "; give it a splitter with two levels (Region, ByStableStep, ByMaterial)",
+            });
+        }
+        let levels = plan.levels(model)?;
+        let empty = ldpm_engine::plan::Level::default();
+        let (fine, coarse) = match levels.as_slice() {
+            [l] => (&empty, l),
+            [s, l] => (s, l),
+            _ => unreachable!("a validated plan has 1 or 2 levels here"),
+        };
+        let suggested = plan.ratios.first().copied().flatten();
+        let (m, ratio_source) = match (self.ratio, suggested) {
             (Some(m), _) => (m, "given"),
             (None, Some(m)) => (m, "suggested by the splitter"),
-            (None, None) => return Err(
+            (None, None) => return Err(BuildError::Invalid(
                 "ratio is not given and the splitter suggests none: set ratio: m (an integer >= 1)"
                     .into(),
-            ),
+            )),
         };
         if m == 0 {
-            return Err("ratio must be an integer >= 1, got 0".into());
+            return Err(BuildError::Invalid(
+                "ratio must be an integer >= 1, got 0".into(),
+            ));
         }
+        let info = Sides {
+            s_facets: &fine.facets,
+            l_facets: &coarse.facets,
+            interface: &fine.interface,
+        };
+        self.stepper_on(model, info, m, ratio_source)
+    }
+
+    fn stepper_on(
+        &self,
+        model: &Model,
+        info: Sides<'_>,
+        m: usize,
+        ratio_source: &'static str,
+    ) -> Result<GravouilCombescureStepper, BuildError> {
         let c = self.damping;
         let (dt, big) = (self.dt, self.coarse(m));
         // Particles touched by no facet go to L.
@@ -358,10 +420,11 @@ impl Integrator for GravouilCombescure {
         };
         if info.s_facets.is_empty() {
             // One domain: central difference with step mΔt.
-            let mut d = Domain::subset(model, &info.l_facets, &untouched, &|_| 1.0);
+            let mut d = Domain::subset(model, info.l_facets, &untouched, &|_| 1.0);
             let mut s = State::zeros(d.n_dofs(), big);
             explicit::initialize(&mut d, &mut s, 0.0, c);
-            self.run = Some(Box::new(Run {
+            return Ok(GravouilCombescureStepper {
+                spec: self.clone(),
                 l: Sub {
                     domain: d,
                     state: s,
@@ -370,17 +433,16 @@ impl Integrator for GravouilCombescure {
                 s: None,
                 link: Link::default(),
                 built,
-            }));
-            return Ok(());
+            });
         }
         // Shares of the interface particles: from the Gershgorin rows of each side with full
         // masses.
-        let s_full = Domain::subset(model, &info.s_facets, &[], &|_| 1.0);
-        let l_full = Domain::subset(model, &info.l_facets, &untouched, &|_| 1.0);
+        let s_full = Domain::subset(model, info.s_facets, &[], &|_| 1.0);
+        let l_full = Domain::subset(model, info.l_facets, &untouched, &|_| 1.0);
         let rows_s = stability::gershgorin_rows(&s_full);
         let rows_l = stability::gershgorin_rows(&l_full);
         let mut is_iface = vec![false; np];
-        for &p in &info.interface {
+        for &p in info.interface {
             is_iface[p as usize] = true;
         }
         let skip =
@@ -392,7 +454,7 @@ impl Integrator for GravouilCombescure {
         let mut share_s = vec![1.0; np];
         let mut share_l = vec![1.0; np];
         let (mut lo, mut hi, mut sum) = (f64::INFINITY, 0.0f64, 0.0);
-        for &p in &info.interface {
+        for &p in info.interface {
             let rs = row_max(&rows_s, local_of(&s_full, p) * nd, nd);
             let rl = row_max(&rows_l, local_of(&l_full, p) * nd, nd);
             let (ws, wl) = match self.mass_split {
@@ -414,8 +476,8 @@ impl Integrator for GravouilCombescure {
         if !info.interface.is_empty() {
             built.share_s = (lo, hi, sum / info.interface.len() as f64);
         }
-        let mut ds = Domain::subset(model, &info.s_facets, &[], &|p| share_s[p as usize]);
-        let mut dl = Domain::subset(model, &info.l_facets, &untouched, &|p| share_l[p as usize]);
+        let mut ds = Domain::subset(model, info.s_facets, &[], &|p| share_s[p as usize]);
+        let mut dl = Domain::subset(model, info.l_facets, &untouched, &|p| share_l[p as usize]);
         // A suggested ratio comes from local stable steps before the interface masses are
         // split: keep m·Δt within 0.95 of the guaranteed stable step of L as built.
         let mut m = m;
@@ -443,7 +505,7 @@ impl Integrator for GravouilCombescure {
         for p in &dl.prescribed {
             pres_l[p.dof] = true;
         }
-        for &p in &info.interface {
+        for &p in info.interface {
             let (bs, bl) = (local_of(&ds, p) * nd, local_of(&dl, p) * nd);
             for d in 0..nd {
                 let (is, il) = (bs + d, bl + d);
@@ -483,7 +545,8 @@ impl Integrator for GravouilCombescure {
         link.next_power_l = -next_power(&sl, &link.dof_l, &link.lambda_l);
         ss.ledger.initial_kinetic = ss.shadow_kinetic(&ds.mass);
         sl.ledger.initial_kinetic = sl.shadow_kinetic(&dl.mass);
-        self.run = Some(Box::new(Run {
+        Ok(GravouilCombescureStepper {
+            spec: self.clone(),
             l: Sub {
                 domain: dl,
                 state: sl,
@@ -496,18 +559,31 @@ impl Integrator for GravouilCombescure {
             }),
             link,
             built,
-        }));
-        Ok(())
+        })
+    }
+}
+
+/// The two sides of a two-level plan: model facet ids of S and of L, interface particles.
+struct Sides<'a> {
+    s_facets: &'a [u32],
+    l_facets: &'a [u32],
+    interface: &'a [u32],
+}
+
+const COLUMNS: [&str; 3] = ["interface_energy", "velocity_jump", "displacement_drift"];
+
+impl Stepper for GravouilCombescureStepper {
+    fn macro_step(&self) -> f64 {
+        self.spec.coarse(self.built.m)
     }
 
     fn advance(&mut self, t: f64) {
-        let dt = self.dt;
-        let c = self.damping;
-        let r = self.run.as_mut().expect("setup before advance");
-        let m = r.built.m;
+        let dt = self.spec.dt;
+        let c = self.spec.damping;
+        let m = self.built.m;
         let big = m as f64 * dt;
         let t_new = t + big;
-        let Run { l, s, link, .. } = &mut **r;
+        let GravouilCombescureStepper { l, s, link, .. } = self;
         let Some(s) = s.as_mut() else {
             // One domain: central difference with step mΔt.
             predict(&l.domain, &mut l.state, l.gamma, t_new, c, 0.0);
@@ -638,75 +714,78 @@ impl Integrator for GravouilCombescure {
     }
 
     fn parts(&self) -> Parts<'_> {
-        let Some(r) = &self.run else {
-            return Parts::Empty;
-        };
-        let l = Part {
-            name: "L",
-            domain: &r.l.domain,
-            state: &r.l.state,
-        };
-        match &r.s {
-            Some(s) => Parts::Two([
-                Part {
-                    name: "S",
-                    domain: &s.domain,
-                    state: &s.state,
-                },
-                l,
-            ]),
-            None => Parts::One([l]),
+        let mut parts = Parts::new();
+        if let Some(s) = &self.s {
+            parts.push(Part {
+                name: "S",
+                level: 0,
+                domain: &s.domain,
+                state: &s.state,
+            });
         }
+        parts.push(Part {
+            name: "L",
+            level: usize::from(self.s.is_some()),
+            domain: &self.l.domain,
+            state: &self.l.state,
+        });
+        parts
     }
 
     fn step_uses(&self) -> Vec<StepUse> {
-        let Some(r) = &self.run else {
-            return Vec::new();
-        };
-        let big = self.coarse(r.built.m);
+        let big = self.spec.coarse(self.built.m);
         let eff = |dt: f64, g: f64| dt * (2.0 * g).sqrt();
-        match &r.s {
+        match &self.s {
             Some(_) => vec![
                 StepUse {
                     part: 0,
-                    dt: eff(self.dt, self.gamma_s),
+                    dt: eff(self.spec.dt, self.spec.gamma_s),
                 },
                 StepUse {
                     part: 1,
-                    dt: eff(big, self.gamma_l),
+                    dt: eff(big, self.spec.gamma_l),
                 },
             ],
             None => vec![StepUse {
                 part: 0,
-                dt: eff(big, self.gamma_l),
+                dt: eff(big, self.spec.gamma_l),
             }],
         }
     }
 
-    fn interface(&self) -> Option<InterfaceReport> {
-        let r = self.run.as_ref()?;
-        let s = r.s.as_ref()?;
-        let (mut jump, mut drift) = (0.0f64, 0.0f64);
-        for &(is, il) in &r.link.all {
-            jump = jump.max((r.l.state.v[il] - s.state.v[is]).abs());
-            drift = drift.max((r.l.state.u[il] - s.state.u[is]).abs());
+    fn columns(&self) -> &'static [&'static str] {
+        if self.s.is_some() {
+            &COLUMNS
+        } else {
+            &[]
         }
-        Some(InterfaceReport {
-            interface_energy: -(s.state.ledger.interface_work + r.l.state.ledger.interface_work),
-            velocity_jump: jump,
-            displacement_drift: drift,
-        })
+    }
+
+    fn record(&self, row: &mut Vec<f64>) {
+        if let Some(i) = self.interface() {
+            row.extend([i.interface_energy, i.velocity_jump, i.displacement_drift]);
+        }
+    }
+
+    fn report(&self) -> Vec<(&'static str, f64)> {
+        match self.interface() {
+            Some(i) => vec![
+                ("interface_energy", i.interface_energy),
+                ("velocity_jump_max", self.link.max_jump),
+                ("displacement_drift_max", self.link.max_drift),
+                ("multipliers", self.link.dof_s.len() as f64),
+            ],
+            None => Vec::new(),
+        }
     }
 
     fn describe(&self) -> Vec<String> {
-        let Some(r) = &self.run else {
-            return Vec::new();
-        };
+        let (r, me) = (self, &self.spec);
         let b = &r.built;
-        let big = self.coarse(b.m);
+        let big = me.coarse(b.m);
         let mut out = vec![format!(
             "GravouilCombescure: dt = {:.4e} s (S), m = {} ({}), m dt = {:.4e} s (L); gamma_S = {}, gamma_L = {}, damping {} 1/s",
-            self.dt, b.m, b.ratio_source, big, self.gamma_s, self.gamma_l, self.damping
+            me.dt, b.m, b.ratio_source, big, me.gamma_s, me.gamma_l, me.damping
         )];
         let gl = stability::gershgorin(&r.l.domain);
         let Some(s) = &r.s else {
@@ -736,12 +815,12 @@ impl Integrator for GravouilCombescure {
         ));
         out.push(format!(
             "  mass split {:?}: share of S copies min {:.3}, max {:.3}, mean {:.3}",
-            self.mass_split, b.share_s.0, b.share_s.1, b.share_s.2
+            me.mass_split, b.share_s.0, b.share_s.1, b.share_s.2
         ));
         out.push(format!(
             "  stable steps (Gershgorin): S {:.4e} s (dt = {:.3} of it, particle {}), L {:.4e} s (m dt = {:.3} of it, particle {}); ratio of stable steps {:.2}",
             gs.dt,
-            self.dt / gs.dt,
+            me.dt / gs.dt,
             gs.particle,
             gl.dt,
             big / gl.dt,

@@ -9,82 +9,87 @@
 //! - "ByMaterial": facets of the named materials go to S (`ByMaterial(materials: ["Polymer"])`,
 //!   or by position in the scene's material list, `ByMaterial(indices: [1])`).
 //!
-//! A splitter returns plain data, a [`Partition`]; [`validate`] checks it (one side per facet,
-//! interface = particles touched by both sides, every particle on a side) and every splitter
-//! here runs it before returning.
+//! A splitter returns plain data, a [`SplitPlan`] (level 0 = S, level 1 = L for the two-level
+//! splitters here, one level for "Single"); [`validate`] checks it (one level per facet,
+//! interface = particles touched by more than one level, every particle on a level) and every
+//! splitter here runs it before returning.
 
-use ldpm_engine::integrator::{Partition, PartitionInfo, SplitContext, SubdomainSplitter};
 use ldpm_engine::model::{Domain, Model};
+use ldpm_engine::plan::{Level, SplitContext, SplitPlan, SubdomainSplitter};
 use ldpm_engine::registry::{ParamDoc, Plugin};
 use ldpm_engine::sets::Selector;
 use ldpm_engine::stability;
 use serde::Deserialize;
 
-/// Check a partition against its model and derive its particle sets.
+/// Check a plan against its model and derive its levels.
 ///
-/// Beyond [`Partition::analyse`] (one entry per facet): every particle lies on at least one
-/// side, the interface is exactly the set of particles touched by facets of both sides, and
-/// the derived lists are sorted without duplicates.
-pub fn validate(model: &Model, partition: &Partition) -> Result<PartitionInfo, String> {
-    let info = partition.analyse(model)?;
+/// Beyond [`SplitPlan::validate`] (one level per facet, lists of the right length): every
+/// particle lies on at least one level, the interface of each level is exactly its particles
+/// touched by facets of another level, and the derived lists are sorted without duplicates.
+pub fn validate(model: &Model, plan: &SplitPlan) -> Result<Vec<Level>, String> {
+    let levels = plan.levels(model).map_err(|e| e.to_string())?;
     let np = model.n_particles();
     let nf = model.facets.len();
-    if info.s_facets.len() + info.l_facets.len() != nf {
+    let placed: usize = levels.iter().map(|l| l.facets.len()).sum();
+    if placed != nf {
         return Err(format!(
-            "the partition puts {} + {} facets on the two sides but the model has {nf}",
-            info.s_facets.len(),
-            info.l_facets.len()
+            "the plan puts {placed} facets on its levels but the model has {nf}"
         ));
     }
-    let (mut touch_s, mut touch_l) = (vec![false; np], vec![false; np]);
-    for (k, &s) in partition.in_s.iter().enumerate() {
-        let side = if s { &mut touch_s } else { &mut touch_l };
-        side[model.facets.i[k] as usize] = true;
-        side[model.facets.j[k] as usize] = true;
+    let mut touch = vec![0u32; np];
+    for (k, &l) in plan.facet_level.iter().enumerate() {
+        touch[model.facets.i[k] as usize] |= 1 << l;
+        touch[model.facets.j[k] as usize] |= 1 << l;
     }
     let sorted = |v: &[u32]| v.windows(2).all(|w| w[0] < w[1]);
-    if !sorted(&info.s_particles) || !sorted(&info.l_particles) || !sorted(&info.interface) {
-        return Err("the partition's particle lists are not sorted and unique".into());
+    let mut on_level = vec![false; np];
+    for (li, level) in levels.iter().enumerate() {
+        if !sorted(&level.particles) || !sorted(&level.interface) {
+            return Err(format!(
+                "the particle lists of level {li} are not sorted and unique"
+            ));
+        }
+        for &p in &level.particles {
+            on_level[p as usize] = true;
+        }
+        let expected: Vec<u32> = level
+            .particles
+            .iter()
+            .copied()
+            .filter(|&p| touch[p as usize].count_ones() > 1)
+            .collect();
+        if expected != level.interface {
+            return Err(format!(
+                "inconsistent interface of level {li}: {} of its particles are touched by another level, the plan lists {}",
+                expected.len(),
+                level.interface.len()
+            ));
+        }
     }
-    let mut on_side = vec![false; np];
-    for &p in info.s_particles.iter().chain(&info.l_particles) {
-        on_side[p as usize] = true;
+    if let Some(p) = on_level.iter().position(|&b| !b) {
+        return Err(format!("particle {p} lies on no level"));
     }
-    if let Some(p) = on_side.iter().position(|&b| !b) {
-        return Err(format!("particle {p} lies in neither subdomain"));
-    }
-    let expected: Vec<u32> = (0..np as u32)
-        .filter(|&p| touch_s[p as usize] && touch_l[p as usize])
-        .collect();
-    if expected != info.interface {
-        return Err(format!(
-            "inconsistent interface: {} particles are touched by both sides, the partition lists {}",
-            expected.len(),
-            info.interface.len()
-        ));
-    }
-    Ok(info)
+    Ok(levels)
 }
 
-fn checked(model: &Model, in_s: Vec<bool>) -> Result<Partition, String> {
-    let p = Partition { in_s };
-    validate(model, &p)?;
-    Ok(p)
+fn checked(model: &Model, plan: SplitPlan) -> Result<SplitPlan, String> {
+    validate(model, &plan)?;
+    Ok(plan)
 }
 
-/// One subdomain: no facet in S.
+/// One level: the whole model.
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Single {}
 
 impl Plugin for Single {
-    const SUMMARY: &'static str = "one subdomain: every facet runs with the integrator's long step";
+    const SUMMARY: &'static str = "one level: every facet runs with the same step";
     const PARAMS: &'static [ParamDoc] = &[];
 }
 
 impl SubdomainSplitter for Single {
-    fn split(&self, model: &Model, _ctx: &SplitContext) -> Result<Partition, String> {
-        checked(model, vec![false; model.facets.len()])
+    fn split(&self, model: &Model, _ctx: &SplitContext) -> Result<SplitPlan, String> {
+        checked(model, SplitPlan::single(model))
     }
 }
 
@@ -125,7 +130,7 @@ impl Plugin for Region {
 }
 
 impl SubdomainSplitter for Region {
-    fn split(&self, model: &Model, _ctx: &SplitContext) -> Result<Partition, String> {
+    fn split(&self, model: &Model, _ctx: &SplitContext) -> Result<SplitPlan, String> {
         let np = model.n_particles();
         let member: Option<Vec<bool>> = match &self.shape {
             Selector::Ids(ids) => {
@@ -161,7 +166,7 @@ impl SubdomainSplitter for Region {
             _ => None,
         };
         let f = &model.facets;
-        let in_s = (0..f.len())
+        let in_s: Vec<bool> = (0..f.len())
             .map(|k| {
                 let inside = match &member {
                     Some(m) => m[f.i[k] as usize] && m[f.j[k] as usize],
@@ -170,7 +175,7 @@ impl SubdomainSplitter for Region {
                 inside != self.invert
             })
             .collect();
-        checked(model, in_s)
+        checked(model, SplitPlan::two_levels(&in_s))
     }
 }
 
@@ -222,49 +227,51 @@ impl Plugin for ByStableStep {
 }
 
 impl ByStableStep {
-    /// The partition and the two stable steps [s]: (partition, smallest local step of a
-    /// particle of S, smallest local step of a particle touched by L facets only).
-    pub fn split_with_steps(&self, model: &Model) -> Result<(Partition, f64, f64), String> {
+    /// The plan and the two stable steps [s]: (plan, smallest local step of a particle of S,
+    /// smallest local step of a particle touched by L facets only).
+    pub fn split_with_steps(&self, model: &Model) -> Result<(SplitPlan, f64, f64), String> {
         let whole = Domain::whole(model);
         let steps = stability::local_steps(&whole);
         let f = &model.facets;
         let in_s: Vec<bool> = (0..f.len())
             .map(|k| steps[f.i[k] as usize].min(steps[f.j[k] as usize]) < self.threshold)
             .collect();
-        let p = checked(model, in_s)?;
-        let info = p.analyse(model)?;
-        let dt_s = info
-            .s_particles
+        let mut plan = SplitPlan::two_levels(&in_s);
+        let levels = validate(model, &plan)?;
+        let (s, l) = (&levels[0], &levels[1]);
+        let dt_s = s
+            .particles
             .iter()
             .map(|&q| steps[q as usize])
             .fold(f64::INFINITY, f64::min);
-        let mut is_iface = vec![false; model.n_particles()];
-        for &q in &info.interface {
-            is_iface[q as usize] = true;
-        }
-        let dt_l = info
-            .l_particles
+        let dt_l = l
+            .particles
             .iter()
-            .filter(|&&q| !is_iface[q as usize])
+            .filter(|&&q| l.interface.binary_search(&q).is_err())
             .map(|&q| steps[q as usize])
             .fold(f64::INFINITY, f64::min);
-        Ok((p, dt_s, dt_l))
+        plan.stable_steps = vec![dt_s, dt_l];
+        Ok((plan, dt_s, dt_l))
     }
-}
 
-impl SubdomainSplitter for ByStableStep {
-    fn split(&self, model: &Model, _ctx: &SplitContext) -> Result<Partition, String> {
-        Ok(self.split_with_steps(model)?.0)
-    }
-    fn suggested_ratio(&self, model: &Model, ctx: &SplitContext) -> Option<usize> {
-        let (_, _, dt_l) = self.split_with_steps(model).ok()?;
-        if ctx.dt.is_nan() || ctx.dt <= 0.0 {
+    /// The ratio m = max(1, ⌊safety · Δt_L / Δt⌋) for the fine step `dt` [s] and the stable
+    /// step of L `dt_l` [s] (1 when L has no stiffness; none for a step that is not > 0).
+    pub fn ratio_for(&self, dt: f64, dt_l: f64) -> Option<usize> {
+        if dt.is_nan() || dt <= 0.0 {
             return None;
         }
         if !dt_l.is_finite() {
             return Some(1);
         }
-        Some(((self.safety * dt_l / ctx.dt).floor() as usize).max(1))
+        Some(((self.safety * dt_l / dt).floor() as usize).max(1))
+    }
+}
+
+impl SubdomainSplitter for ByStableStep {
+    fn split(&self, model: &Model, ctx: &SplitContext) -> Result<SplitPlan, String> {
+        let (mut plan, _, dt_l) = self.split_with_steps(model)?;
+        plan.ratios = vec![self.ratio_for(ctx.dt, dt_l)];
+        Ok(plan)
     }
 }
 
@@ -311,7 +318,7 @@ impl Plugin for ByMaterial {
 }
 
 impl SubdomainSplitter for ByMaterial {
-    fn split(&self, model: &Model, _ctx: &SplitContext) -> Result<Partition, String> {
+    fn split(&self, model: &Model, _ctx: &SplitContext) -> Result<SplitPlan, String> {
         let nm = model.material_names.len();
         let mut chosen = vec![false; nm];
         for name in &self.materials {
@@ -344,7 +351,7 @@ impl SubdomainSplitter for ByMaterial {
                 in_s[r.start..r.end].fill(true);
             }
         }
-        checked(model, in_s)
+        checked(model, SplitPlan::two_levels(&in_s))
     }
 }
 

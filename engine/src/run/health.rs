@@ -1,0 +1,200 @@
+//! The run's health: the energy ledger summed over the parts, the energy balance error, and
+//! the checks that stop a run (NaN, energy created, energy growing without bound).
+//!
+//! Energy balance (DESIGN §7), summed over the stepper's parts:
+//! E_kin* + W_int + W_damp − W_ext − W_iface − E_kin*(0) = 0, with E_kin* = ½vᵀMv − (Δt²/8)aᵀMa
+//! the shadow kinetic energy that central difference conserves exactly on linear systems. The
+//! energy error is this imbalance over the largest of E_kin, W_int, |W_ext| seen so far.
+//!
+//! A run stops as energy growth when this error exceeds `health.energy_growth_tol` (energy
+//! created). The shadow energy is conserved even by an unstable linear run (it becomes
+//! indefinite), so instability is also watched on the mechanical energy
+//! E_mech = ½v_{n+½}ᵀMv_{n+½} + W_int + W_damp: a stable run keeps it within a factor of about
+//! 1/(1 − (Δt/Δt_crit)²) of the energy put in (E_kin*(0) + W_ext + W_iface); an unstable one
+//! grows it exponentially past `health.max_energy_ratio`.
+
+use super::summary::Status;
+use crate::integrator::Part;
+use crate::scenario;
+
+/// Totals of the ledger over the parts [J].
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Totals {
+    /// ½vᵀMv.
+    pub kinetic: f64,
+    /// ½v_{n+½}ᵀMv_{n+½}.
+    pub half: f64,
+    /// Shadow kinetic energy.
+    pub shadow: f64,
+    /// Internal work.
+    pub w_int: f64,
+    /// External work.
+    pub w_ext: f64,
+    /// Damping work.
+    pub w_damp: f64,
+    /// Work of the coupling forces between levels.
+    pub w_iface: f64,
+    /// Shadow kinetic energy at the start.
+    pub initial: f64,
+}
+
+impl Totals {
+    /// The ledger totals of `parts` now.
+    pub fn of(parts: &[Part<'_>]) -> Totals {
+        let mut t = Totals::default();
+        for p in parts {
+            let (m, s) = (&p.domain.mass, p.state);
+            let k = s.kinetic_energies(m);
+            t.kinetic += k.plain;
+            t.half += k.half_step;
+            t.shadow += k.shadow;
+            t.w_int += s.ledger.internal_work;
+            t.w_ext += s.ledger.external_work;
+            t.w_damp += s.ledger.damping_work;
+            t.w_iface += s.ledger.interface_work;
+            t.initial += s.ledger.initial_kinetic;
+        }
+        t
+    }
+}
+
+/// Energy stored in the facets of `parts` [J] (one pass over every facet).
+pub(crate) fn stored(parts: &[Part<'_>]) -> f64 {
+    parts
+        .iter()
+        .map(|p| p.domain.stored_energy(&p.state.u))
+        .sum()
+}
+
+/// The health checks and the running extremes they need.
+pub(crate) struct Health {
+    /// `health.energy_growth_tol`.
+    tol: f64,
+    /// `health.max_energy_ratio`.
+    ratio_max: f64,
+    /// Largest energy scale seen [J].
+    scale_max: f64,
+    /// Largest energy put in so far [J].
+    input_max: f64,
+    /// Largest |energy error| so far [-].
+    pub err_max: f64,
+}
+
+impl Health {
+    /// The checks of a scene's `health` block.
+    pub fn new(h: &scenario::Health) -> Self {
+        Health {
+            tol: h.energy_growth_tol,
+            ratio_max: h.max_energy_ratio,
+            scale_max: 0.0,
+            input_max: 0.0,
+            err_max: 0.0,
+        }
+    }
+
+    /// Check the state after macro step `step` (time `t`) whose totals are `tt`: the energy
+    /// balance error, and why the run must stop, if it must.
+    pub fn check(
+        &mut self,
+        step: u64,
+        t: f64,
+        parts: &[Part<'_>],
+        tt: &Totals,
+    ) -> (f64, Option<(Status, String)>) {
+        let scale = tt
+            .kinetic
+            .abs()
+            .max(tt.w_int.abs())
+            .max(tt.w_ext.abs())
+            .max(tt.initial.abs());
+        self.scale_max = self.scale_max.max(scale);
+        let imbalance = tt.shadow + tt.w_int + tt.w_damp - tt.w_ext - tt.w_iface - tt.initial;
+        let err = if self.scale_max > 0.0 {
+            imbalance / self.scale_max
+        } else {
+            0.0
+        };
+        if !err.is_finite() || !tt.kinetic.is_finite() {
+            return (err, Some((Status::Nan, nonfinite_message(step, t, parts))));
+        }
+        self.err_max = self.err_max.max(err.abs());
+        self.input_max = self.input_max.max(tt.initial + tt.w_ext + tt.w_iface);
+        let mech = tt.half + tt.w_int + tt.w_damp;
+        let ratio = if self.input_max > 0.0 {
+            mech / self.input_max
+        } else {
+            0.0
+        };
+        let why = if ratio > self.ratio_max {
+            format!(
+                "mechanical energy {mech:.4e} J is {ratio:.3e} times the energy put in ({:.4e} J), above max_energy_ratio = {}",
+                self.input_max, self.ratio_max
+            )
+        } else if err > self.tol && step > 2 {
+            format!(
+                "the energy balance error {err:.3e} exceeds energy_growth_tol = {} ({imbalance:.4e} J created)",
+                self.tol
+            )
+        } else {
+            return (err, None);
+        };
+        let (p, speed) = fastest(parts);
+        let msg = format!(
+            "energy growth at step {step} (t = {t:.6e} s): {why}; fastest particle {p} at {speed:.3e} m/s; the step is likely above the stable step"
+        );
+        (err, Some((Status::EnergyGrowth, msg)))
+    }
+}
+
+/// Where the first NaN or infinity is: particle, part and first non-finite traction.
+fn nonfinite_message(step: u64, t: f64, parts: &[Part<'_>]) -> String {
+    let (p, name) = find_nonfinite(parts).unwrap_or((0, "?"));
+    let facet = parts
+        .iter()
+        .find_map(|q| {
+            let d = q.domain;
+            d.sigma
+                .iter()
+                .position(|s| !s.iter().all(|v| v.is_finite()))
+                .map(|k| {
+                    format!(
+                        "; first non-finite traction on facet {} (particles {}-{})",
+                        d.facets.model_id[k],
+                        d.global[d.facets.i[k] as usize],
+                        d.global[d.facets.j[k] as usize]
+                    )
+                })
+        })
+        .unwrap_or_default();
+    format!(
+        "NaN or infinity at step {step} (t = {t:.6e} s) at particle {p} (subdomain {name}){facet}; outputs up to the previous row are kept"
+    )
+}
+
+/// First non-finite DOF: (model particle, part name).
+fn find_nonfinite(parts: &[Part<'_>]) -> Option<(u32, &'static str)> {
+    for p in parts {
+        let n = p.domain.ndof;
+        for (k, (u, v)) in p.state.u.iter().zip(&p.state.v).enumerate() {
+            if !u.is_finite() || !v.is_finite() {
+                return Some((p.domain.global[k / n], p.name));
+            }
+        }
+    }
+    None
+}
+
+/// The particle with the largest translational speed (model id, speed [m/s]).
+fn fastest(parts: &[Part<'_>]) -> (u32, f64) {
+    let mut best = (0, -1.0);
+    for p in parts {
+        let n = p.domain.ndof;
+        for (lp, v) in p.state.v.chunks(n).enumerate() {
+            let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            if s > best.1 {
+                best = (p.domain.global[lp], s);
+            }
+        }
+    }
+    best
+}

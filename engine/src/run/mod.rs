@@ -1,0 +1,411 @@
+//! A run in named stages: **prepare** (split the model into levels, close the plan over tets,
+//! build the integrator's stepper, check every level's step against its guaranteed stable
+//! step) and **drive** (the time loop: advance, watch the [`health`], record the
+//! [`recorder`] history, write [`snapshots`], show [`progress`]), then summarise
+//! ([`summary::Summary`]).
+//!
+//! Parsing, validating and building the model, boundary conditions and monitors happen before,
+//! in [`crate::scenario`].
+
+mod health;
+mod progress;
+mod recorder;
+mod snapshots;
+pub mod summary;
+
+pub use summary::{cpu_time, Energies, History, LevelSummary, MonitorStats, Status, Summary};
+
+use crate::exec::Exec;
+use crate::integrator::{IntegratorSpec, Stepper};
+use crate::output::CsvWriter;
+use crate::plan::{SplitContext, SplitPlan};
+use crate::scenario::Scene;
+use crate::stability::{self, StableStep};
+use health::{Health, Totals};
+use progress::Progress;
+use recorder::Recorder;
+use snapshots::{global_fields, Snapshots};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Options of a run that are not part of the scene.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Override of the output folder.
+    pub out_dir: Option<PathBuf>,
+    /// Show a progress line on stderr (only when it is a terminal and the run is > 1 s).
+    pub progress: bool,
+    /// Write no files at all (benchmarks, tests).
+    pub no_files: bool,
+    /// Keep the history rows and the final displacement field in the summary (`ldpm compare`).
+    pub keep_history: bool,
+}
+
+/// One part of a stepper with its step checked against its guaranteed stable step.
+#[derive(Clone, Debug)]
+pub struct PartCheck {
+    /// Part name ("whole", "S", "L", ...).
+    pub name: String,
+    /// Its time level (0 = finest).
+    pub level: usize,
+    /// The step it advances with [s].
+    pub dt: f64,
+    /// The step compared with the stable step [s] (the step, or Δt√(2γ) for γ > ½).
+    pub dt_checked: f64,
+    /// Its guaranteed stable step (Gershgorin bound).
+    pub stable: StableStep,
+}
+
+/// A scene with its stepper built and its steps checked: ready to run.
+pub struct Prepared {
+    /// The scene (model, monitors, settings); shared by every stepper built from it.
+    pub scene: Arc<Scene>,
+    /// Integrator name.
+    pub integrator: String,
+    /// The running integrator.
+    pub stepper: Box<dyn Stepper>,
+    /// Splitter name.
+    pub splitter: String,
+    /// The plan used (the splitter's, closed over tets: [`SplitPlan::close_over_tets`]).
+    pub plan: SplitPlan,
+    /// Facets the tet closure moved to a finer level.
+    pub closed_over_tets: usize,
+    /// Every part's step against its stable step, in part order.
+    pub checks: Vec<PartCheck>,
+    /// Steps above their guaranteed stable step (one sentence each).
+    pub problems: Vec<String>,
+}
+
+impl Prepared {
+    /// Why the run must be refused: a step above its stable step without `allow_unstable`.
+    pub fn refusal(&self) -> Option<String> {
+        if self.problems.is_empty() || self.scene.file.health.allow_unstable {
+            None
+        } else {
+            Some(self.problems.join("; "))
+        }
+    }
+
+    /// The levels as built, finest first (parts on the same level are added up).
+    pub fn levels(&self) -> Vec<LevelSummary> {
+        let parts = self.stepper.parts();
+        let mut levels: Vec<LevelSummary> = Vec::new();
+        for (part, check) in parts.iter().zip(&self.checks) {
+            if levels.len() <= part.level {
+                levels.resize(part.level + 1, LevelSummary::default());
+            }
+            let l = &mut levels[part.level];
+            l.facets += part.domain.facets.len();
+            l.particles += part.domain.n_particles();
+            l.dt = part.state.dt;
+            l.stable_step = if l.stable_step > 0.0 {
+                l.stable_step.min(check.stable.dt)
+            } else {
+                check.stable.dt
+            };
+        }
+        levels.retain(|l| l.facets > 0 || l.particles > 0);
+        levels
+    }
+
+    /// Macro steps the run takes: the duration over the macro step, rounded up.
+    pub fn n_steps(&self) -> u64 {
+        let macro_dt = self.stepper.macro_step();
+        ((self.scene.file.duration.0 / macro_dt) - 1e-9)
+            .ceil()
+            .max(1.0) as u64
+    }
+}
+
+/// Prepare a scene with its own integrator (see [`prepare_with`]).
+pub fn prepare(scene: Scene, exec: &Exec) -> Result<Prepared, (Status, String)> {
+    let scene = Arc::new(scene);
+    let name = scene.file.integrator.name.clone();
+    prepare_with(&scene, &name, &*scene.file.integrator.value, exec)
+}
+
+/// Split the scene's model (its splitter, told the finest step of `spec`), close the plan over
+/// tets, build the stepper of `spec` (named `name`), and check every part's step against its
+/// guaranteed stable step ([`Prepared::problems`]; [`run`] refuses them unless
+/// `health.allow_unstable`). Any number of steppers can be prepared from one scene.
+pub fn prepare_with(
+    scene: &Arc<Scene>,
+    name: &str,
+    spec: &dyn IntegratorSpec,
+    exec: &Exec,
+) -> Result<Prepared, (Status, String)> {
+    let model = &scene.model;
+    let ctx = SplitContext {
+        dt: spec.fine_step(),
+    };
+    let (splitter, plan) = match &scene.file.splitter {
+        Some(s) => (
+            s.name.clone(),
+            s.value
+                .split(model, &ctx)
+                .map_err(|e| (Status::Error, format!("splitter {}: {e}", s.name)))?,
+        ),
+        None => ("Single".to_string(), SplitPlan::single(model)),
+    };
+    let (plan, closed_over_tets) =
+        close(plan, model).map_err(|e| (Status::Error, format!("splitter {splitter}: {e}")))?;
+    let stepper = exec
+        .install(|| spec.build(model, &plan, exec))
+        .map_err(|e| (Status::Error, format!("integrator {name}: {e}")))?;
+    let (checks, problems) = check_steps(&*stepper);
+    Ok(Prepared {
+        scene: scene.clone(),
+        integrator: name.to_string(),
+        stepper,
+        splitter,
+        plan,
+        closed_over_tets,
+        checks,
+        problems,
+    })
+}
+
+/// Validate a plan and close it over tets; the facets moved.
+fn close(
+    mut plan: SplitPlan,
+    model: &crate::model::Model,
+) -> Result<(SplitPlan, usize), crate::plan::PlanError> {
+    plan.validate(model)?;
+    let moved = plan.close_over_tets(model);
+    Ok((plan, moved))
+}
+
+/// Every part's step against its guaranteed stable step, and the steps above it.
+fn check_steps(stepper: &dyn Stepper) -> (Vec<PartCheck>, Vec<String>) {
+    let parts = stepper.parts();
+    let mut checks = Vec::new();
+    let mut problems = Vec::new();
+    let uses = stepper.step_uses();
+    for (k, part) in parts.iter().enumerate() {
+        let g = stability::gershgorin(part.domain);
+        let dt_checked = uses
+            .iter()
+            .find(|u| u.part == k)
+            .map_or(part.state.dt, |u| u.dt);
+        if dt_checked > g.dt {
+            problems.push(format!(
+                "the step {:.4e} s on level {} (subdomain {}) exceeds its guaranteed stable step {:.4e} s (Gershgorin bound, controlled by particle {}); reduce dt, or set health: (allow_unstable: true) to run anyway",
+                dt_checked, part.level, part.name, g.dt, g.particle
+            ));
+        }
+        checks.push(PartCheck {
+            name: part.name.to_string(),
+            level: part.level,
+            dt: part.state.dt,
+            dt_checked,
+            stable: g,
+        });
+    }
+    (checks, problems)
+}
+
+/// Run a prepared scene to its end or to its first failure, on `exec`'s threads.
+pub fn run(prep: Prepared, opts: &RunOptions, exec: &Exec) -> Summary {
+    exec.install(|| drive(prep, opts))
+}
+
+/// The summary of a prepared run before its first step: names, steps, levels.
+fn start_summary(prep: &Prepared) -> Summary {
+    let mut s = Summary::failed(
+        &prep.scene.path.display().to_string(),
+        Status::Completed,
+        String::new(),
+    );
+    s.integrator = prep.integrator.clone();
+    s.splitter = prep.splitter.clone();
+    s.dt = prep
+        .checks
+        .iter()
+        .map(|c| c.dt)
+        .fold(f64::INFINITY, f64::min);
+    s.macro_dt = prep.stepper.macro_step();
+    for c in &prep.checks {
+        s.stable_steps.insert(c.name.clone(), c.stable.dt);
+    }
+    s.levels = prep.levels();
+    s.speedup_ideal = LevelSummary::speedup_ideal(&s.levels);
+    s.facets_closed_over_tets = prep.closed_over_tets;
+    s
+}
+
+/// Facet updates per macro step: every part's facets times its substeps.
+fn facet_updates_per_step(stepper: &dyn Stepper) -> u64 {
+    let h = stepper.macro_step();
+    stepper
+        .parts()
+        .iter()
+        .map(|p| p.domain.facets.len() as u64 * (h / p.state.dt).round() as u64)
+        .sum()
+}
+
+/// The time loop.
+fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
+    let mut summary = start_summary(&prep);
+    if let Some(why) = prep.refusal() {
+        summary.status = Status::Unstable;
+        summary.message = why;
+        return summary;
+    }
+    let scene = prep.scene.clone();
+    let model = &scene.model;
+    let mut stepper = prep.stepper;
+    let n_steps = {
+        let macro_dt = stepper.macro_step();
+        ((scene.file.duration.0 / macro_dt) - 1e-9).ceil().max(1.0) as u64
+    };
+    let every = scene
+        .file
+        .output
+        .history_every
+        .unwrap_or_else(|| (n_steps / 1000).max(1) as usize)
+        .max(1) as u64;
+    let mut rec = Recorder::new(&*stepper, model.ndof(), &scene.monitors, opts.keep_history);
+    let mut stopped: Option<(Status, String)> = None;
+    let mut snaps = match open_outputs(&scene, opts, n_steps, &mut rec, &mut summary) {
+        Ok(s) => s,
+        Err(e) => {
+            summary.status = Status::Error;
+            summary.message = e;
+            return summary;
+        }
+    };
+    let mut health = Health::new(&scene.file.health);
+    let mut progress = Progress::new(opts.progress, n_steps);
+    let (t0, c0) = (Instant::now(), cpu_time());
+    let macro_dt = stepper.macro_step();
+    let (mut step, mut t) = (0u64, 0.0);
+    io(
+        rec.record(0, 0.0, &*stepper, &Totals::of(&stepper.parts()), 0.0),
+        &mut stopped,
+    );
+    if let Some(s) = snaps.as_mut() {
+        io(
+            s.write(model, &stepper.parts(), 0.0, &mut summary.files),
+            &mut stopped,
+        );
+    }
+    while stopped.is_none() && step < n_steps {
+        stepper.advance(t);
+        step += 1;
+        t = step as f64 * macro_dt;
+        let tt = Totals::of(&stepper.parts());
+        let (err, why) = health.check(step, t, &stepper.parts(), &tt);
+        stopped = why;
+        let last = step == n_steps || stopped.is_some();
+        if step.is_multiple_of(every) || last {
+            io(rec.record(step, t, &*stepper, &tt, err), &mut stopped);
+        }
+        if let Some(s) = snaps.as_mut().filter(|s| s.due(step, last)) {
+            io(
+                s.write(model, &stepper.parts(), t, &mut summary.files),
+                &mut stopped,
+            );
+        }
+        progress.tick(step, t);
+    }
+    progress.finish();
+    summary.wall_s = t0.elapsed().as_secs_f64();
+    summary.cpu_s = cpu_time() - c0;
+    summary.energy_error_max = health.err_max;
+    finish_summary(
+        &mut summary,
+        &*stepper,
+        &scene,
+        &mut rec,
+        opts,
+        step,
+        t,
+        stopped,
+    );
+    summary
+}
+
+/// The output stages of a run: the history file and the snapshot series.
+fn open_outputs(
+    scene: &Scene,
+    opts: &RunOptions,
+    n_steps: u64,
+    rec: &mut Recorder,
+    summary: &mut Summary,
+) -> Result<Option<Snapshots>, String> {
+    let out = &scene.file.output;
+    let dir = opts.out_dir.clone().unwrap_or_else(|| scene.output_dir());
+    summary.out_dir = dir.display().to_string();
+    if opts.no_files {
+        return Ok(None);
+    }
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| format!("{}: cannot create output folder: {e}", dir.display()))?;
+    if out.history {
+        let path = dir.join("history.csv");
+        rec.csv = Some(CsvWriter::create(&path, &rec.columns)?);
+        summary.files.push(path.display().to_string());
+    }
+    Ok((out.snapshots > 0).then(|| Snapshots::new(&dir, out.snapshots, n_steps)))
+}
+
+/// An output error stops the run.
+fn io(r: Result<(), String>, stopped: &mut Option<(Status, String)>) {
+    if let Err(e) = r {
+        *stopped = Some((Status::Error, e));
+    }
+}
+
+/// The end of the summary: times, counts, energies, monitors, diagnostics, status.
+#[allow(clippy::too_many_arguments)]
+fn finish_summary(
+    summary: &mut Summary,
+    stepper: &dyn Stepper,
+    scene: &Scene,
+    rec: &mut Recorder,
+    opts: &RunOptions,
+    step: u64,
+    t: f64,
+    stopped: Option<(Status, String)>,
+) {
+    summary.steps = step;
+    summary.t_end = t;
+    summary.facet_updates = facet_updates_per_step(stepper) * step;
+    summary.facet_updates_per_s = summary.facet_updates as f64 / summary.wall_s.max(1e-12);
+    let parts = stepper.parts();
+    let tt = Totals::of(&parts);
+    let es = health::stored(&parts);
+    summary.energies = Energies {
+        kinetic: tt.kinetic,
+        internal_work: tt.w_int,
+        stored: es,
+        dissipated: tt.w_int - es,
+        external_work: tt.w_ext,
+        damping_work: tt.w_damp,
+        interface_work: tt.w_iface,
+    };
+    for (name, v) in stepper.report() {
+        summary.diagnostics.insert(name.to_string(), v);
+    }
+    if opts.keep_history {
+        let (u, _, _) = global_fields(&scene.model, &parts);
+        summary.final_displacement = u.iter().flat_map(|x| x.to_array()).collect();
+        summary.history = rec.kept.take();
+    }
+    for (name, s) in rec.monitor_stats() {
+        summary.monitors.insert(name.clone(), s);
+    }
+    match stopped {
+        Some((s, m)) => {
+            summary.status = s;
+            summary.message = m;
+        }
+        None => {
+            summary.message = format!(
+                "completed {step} steps to t = {t:.6e} s in {:.2} s",
+                summary.wall_s
+            );
+        }
+    }
+}

@@ -1,0 +1,196 @@
+//! The history: one row per recorded step — the energy ledger, the integrator's own columns
+//! and the monitors — to `history.csv` and/or kept in memory, with the running statistics of
+//! every monitor.
+
+use super::health::{stored, Totals};
+use super::summary::{History, MonitorStats};
+use crate::integrator::{Part, Stepper};
+use crate::output::CsvWriter;
+use crate::scenario::{MonitorKind, ResolvedMonitor};
+
+/// The ledger columns every history starts with.
+pub(crate) const ENERGY_COLUMNS: [&str; 10] = [
+    "time",
+    "step",
+    "kinetic",
+    "internal_work",
+    "stored",
+    "dissipated",
+    "external_work",
+    "damping_work",
+    "interface_work",
+    "energy_error",
+];
+
+/// Where a monitor reads its values: (part, flat DOF index) pairs.
+struct MonitorTap {
+    kind: MonitorKind,
+    taps: Vec<(usize, usize)>,
+    count: f64,
+}
+
+impl MonitorTap {
+    fn new(parts: &[Part<'_>], ndof: usize, m: &ResolvedMonitor) -> Self {
+        let mut t = Vec::new();
+        for &p in &m.particles {
+            // Copies of the particle, one per part holding it (`global` is sorted by model
+            // id); a reaction sums over every copy, the other monitors read the first.
+            for (pi, part) in parts.iter().enumerate() {
+                if let Ok(lp) = part.domain.global.binary_search(&p) {
+                    t.push((pi, lp * ndof + m.dof as usize));
+                    if m.kind != MonitorKind::Reaction {
+                        break;
+                    }
+                }
+            }
+        }
+        MonitorTap {
+            kind: m.kind,
+            taps: t,
+            count: m.particles.len() as f64,
+        }
+    }
+
+    fn read(&self, parts: &[Part<'_>]) -> f64 {
+        let s: f64 = self
+            .taps
+            .iter()
+            .map(|&(p, d)| {
+                let st = parts[p].state;
+                match self.kind {
+                    MonitorKind::Reaction => st.reaction[d],
+                    MonitorKind::Displacement => st.u[d],
+                    MonitorKind::Velocity => st.v[d],
+                }
+            })
+            .sum();
+        if self.kind == MonitorKind::Reaction {
+            s
+        } else {
+            s / self.count
+        }
+    }
+}
+
+/// The history being recorded.
+pub(crate) struct Recorder {
+    /// Column names.
+    pub columns: Vec<String>,
+    /// Monitor names, in column order.
+    names: Vec<String>,
+    /// Where each monitor reads its values.
+    taps: Vec<MonitorTap>,
+    /// The CSV history file, if written.
+    pub csv: Option<CsvWriter>,
+    /// The rows kept in memory (`RunOptions::keep_history`).
+    pub kept: Option<History>,
+    /// Max, min, last value and time of the largest magnitude of every monitor.
+    stats: Vec<MonitorStats>,
+    /// Largest magnitude of every monitor so far.
+    peak_abs: Vec<f64>,
+    /// One row, reused: recording allocates nothing (only `keep_history` copies rows).
+    row: Vec<f64>,
+}
+
+impl Recorder {
+    /// A recorder of the ledger, `stepper`'s own columns and `monitors`; `keep` keeps the rows
+    /// in memory.
+    pub fn new(
+        stepper: &dyn Stepper,
+        ndof: usize,
+        monitors: &[ResolvedMonitor],
+        keep: bool,
+    ) -> Self {
+        let parts = stepper.parts();
+        let taps: Vec<MonitorTap> = monitors
+            .iter()
+            .map(|m| MonitorTap::new(&parts, ndof, m))
+            .collect();
+        let names: Vec<String> = monitors.iter().map(|m| m.name.clone()).collect();
+        let columns: Vec<String> = ENERGY_COLUMNS
+            .iter()
+            .chain(stepper.columns())
+            .map(|s| s.to_string())
+            .chain(names.iter().cloned())
+            .collect();
+        let n = taps.len();
+        Recorder {
+            kept: keep.then(|| History {
+                columns: columns.clone(),
+                rows: Vec::new(),
+            }),
+            row: Vec::with_capacity(columns.len()),
+            columns,
+            names,
+            taps,
+            csv: None,
+            stats: vec![
+                MonitorStats {
+                    max: f64::NEG_INFINITY,
+                    min: f64::INFINITY,
+                    last: 0.0,
+                    t_peak: 0.0
+                };
+                n
+            ],
+            peak_abs: vec![0.0; n],
+        }
+    }
+
+    /// Record the state after macro step `step` (time `t`), whose ledger totals are `tt` and
+    /// energy balance error `err`.
+    pub fn record(
+        &mut self,
+        step: u64,
+        t: f64,
+        stepper: &dyn Stepper,
+        tt: &Totals,
+        err: f64,
+    ) -> Result<(), String> {
+        let parts = stepper.parts();
+        let row = &mut self.row;
+        row.clear();
+        let es = stored(&parts);
+        row.extend([
+            t,
+            step as f64,
+            tt.kinetic,
+            tt.w_int,
+            es,
+            tt.w_int - es,
+            tt.w_ext,
+            tt.w_damp,
+            tt.w_iface,
+            err,
+        ]);
+        stepper.record(row);
+        for (k, tap) in self.taps.iter().enumerate() {
+            let v = tap.read(&parts);
+            let s = &mut self.stats[k];
+            s.max = s.max.max(v);
+            s.min = s.min.min(v);
+            s.last = v;
+            if v.abs() > self.peak_abs[k] {
+                self.peak_abs[k] = v.abs();
+                s.t_peak = t;
+            }
+            row.push(v);
+        }
+        if let Some(w) = &mut self.csv {
+            w.row(row)?;
+        }
+        if let Some(h) = &mut self.kept {
+            h.rows.push(row.clone());
+        }
+        Ok(())
+    }
+
+    /// The statistics of every monitor that recorded a finite value, by name.
+    pub fn monitor_stats(&self) -> impl Iterator<Item = (&String, MonitorStats)> + '_ {
+        self.names
+            .iter()
+            .zip(&self.stats)
+            .filter(|(_, s)| s.max.is_finite())
+            .map(|(n, s)| (n, *s))
+    }
+}
