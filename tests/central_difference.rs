@@ -4,6 +4,7 @@
 
 mod common;
 
+use ldpm_engine::exec::Exec;
 use ldpm_engine::run::{self, RunOptions, Status};
 use ldpm_engine::stability;
 
@@ -35,7 +36,7 @@ fn dalembert(n: usize) -> (f64, f64, f64) {
     let steps = (t_end / dt).round() as usize;
     let mut t = 0.0;
     for _ in 0..steps {
-        p.integrator.advance(t);
+        p.stepper.advance(t);
         t += dt;
     }
     let (_, v) = common::fields(&p);
@@ -90,7 +91,7 @@ fn free_chain_stable_step_is_h_over_c() {
         duration: 1e-6,
     )"#;
     let p = common::prepared(text);
-    let parts = p.integrator.parts();
+    let parts = p.stepper.parts();
     let g = stability::gershgorin(parts[0].domain);
     let exact = (1.0 / 20.0) / wave_speed();
     let bound = exact * (4.0 / (3.0 + 2f64.sqrt())).sqrt();
@@ -126,8 +127,8 @@ fn free_chain(dt_factor: f64, allow: bool, dir: &str) -> (ldpm_engine::run::Summ
         dt * steps as f64
     );
     let scene = common::scene(&text);
-    let prep = run::prepare(scene).unwrap();
-    let s = run::run(prep, &RunOptions::default());
+    let prep = run::prepare(scene, &Exec::Current).unwrap();
+    let s = run::run(prep, &RunOptions::default(), &Exec::Current);
     (s, steps)
 }
 
@@ -154,7 +155,7 @@ fn above_the_critical_step_is_refused_or_stopped() {
     let (s, _) = free_chain(1.01, false, dir.to_str().unwrap());
     assert_eq!(s.status, Status::Unstable);
     assert!(
-        s.message.starts_with("the step 9.9730e-6 s on subdomain whole exceeds its guaranteed stable step 9.3995e-6 s (Gershgorin bound, controlled by particle "),
+        s.message.starts_with("the step 9.9730e-6 s on level 0 (subdomain whole) exceeds its guaranteed stable step 9.3995e-6 s (Gershgorin bound, controlled by particle "),
         "{}",
         s.message
     );
@@ -195,7 +196,7 @@ fn staggered_energy_is_conserved_over_ten_thousand_steps() {
     );
     let mut p = common::prepared(&text);
     let energy = |p: &ldpm_engine::run::Prepared| {
-        let parts = p.integrator.parts();
+        let parts = p.stepper.parts();
         let (d, s) = (parts[0].domain, parts[0].state);
         s.shadow_kinetic(&d.mass) + d.stored_energy(&s.u)
     };
@@ -204,8 +205,8 @@ fn staggered_energy_is_conserved_over_ten_thousand_steps() {
     let mut dev = 0.0f64;
     let mut t = 0.0;
     for k in 0..10_000 {
-        p.integrator.advance(t);
-        t += p.integrator.macro_step();
+        p.stepper.advance(t);
+        t += p.stepper.macro_step();
         if k % 50 == 0 {
             dev = dev.max((energy(&p) - e0).abs() / e0);
         }
@@ -213,7 +214,7 @@ fn staggered_energy_is_conserved_over_ten_thousand_steps() {
     println!("max relative change of the staggered energy over 1e4 steps: {dev:.3e}");
     assert!(dev < 1e-9, "{dev}");
     // The plain kinetic + stored energy is not conserved to that level (the test can fail).
-    let parts = p.integrator.parts();
+    let parts = p.stepper.parts();
     let plain = parts[0].state.kinetic(&parts[0].domain.mass)
         + parts[0].domain.stored_energy(&parts[0].state.u);
     assert!(((plain - e0) / e0).abs() > 1e-9);
@@ -259,6 +260,7 @@ fn cubic_lattice_apparent_modulus_is_e0() {
             no_files: true,
             ..Default::default()
         },
+        &Exec::Current,
     );
     assert_eq!(s.status, Status::Completed, "{}", s.message);
     let f = -s.monitors["F_bottom"].last;
@@ -302,12 +304,12 @@ fn cubic_lattice_wave_speed() {
         .map(|&q| q as usize * 3 + 2)
         .collect();
     let mean = |p: &ldpm_engine::run::Prepared| {
-        let parts = p.integrator.parts();
+        let parts = p.stepper.parts();
         top.iter().map(|&d| parts[0].state.u[d]).sum::<f64>() / top.len() as f64
     };
     let (mut t, mut best, mut t_best) = (0.0, 0.0, 0.0);
     while t < 3.0 * l / c {
-        p.integrator.advance(t);
+        p.stepper.advance(t);
         t += dt;
         let u = mean(&p);
         if u > best {

@@ -3,6 +3,7 @@
 
 mod common;
 
+use ldpm_engine::exec::Exec;
 use ldpm_engine::material::{ElasticModuli, FacetPoint, Material};
 use ldpm_engine::registry::{ParamDoc, Plugin};
 use ldpm_engine::run::{self, RunOptions, Status};
@@ -169,7 +170,11 @@ fn nan_stops_the_run_naming_step_time_and_particle_and_keeps_the_history() {
         ".".as_ref(),
     )
     .unwrap();
-    let s = run::run(run::prepare(scene).unwrap(), &RunOptions::default());
+    let s = run::run(
+        run::prepare(scene, &Exec::Current).unwrap(),
+        &RunOptions::default(),
+        &Exec::Current,
+    );
     assert_eq!(s.status, Status::Nan);
     // The left particle moves 1e-5 m per step: facet 0 passes 1e-4 strain (1e-5 m) at step 2.
     assert_eq!(
@@ -267,12 +272,12 @@ fn check_warns_when_a_subdomain_step_leaves_less_than_5_percent_margin() {
         "{s}{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let l = s.split("part L:").nth(1).unwrap();
+    let l = s.split("part L (level 1):").nth(1).unwrap();
     let s_part = s
-        .split("part S:")
+        .split("part S (level 0):")
         .nth(1)
         .unwrap()
-        .split("part L:")
+        .split("part L (level 1):")
         .next()
         .unwrap();
     assert!(

@@ -2,6 +2,7 @@
 //! with sweeps, and its outputs (table, CSV, JSON, SVG).
 
 use ldpm::compare::{compare, expand_sweep, svg, CompareArgs};
+use ldpm_engine::exec::Exec;
 use ldpm_engine::run::Status;
 use std::path::PathBuf;
 
@@ -49,7 +50,7 @@ fn two_material_bar_error_falls_with_dt_and_gc_trades_error_for_time() {
         &["GravouilCombescure(dt: 4e-7, ratio: [1, 2, 5, 10])"],
     );
     let reg = ldpm::registry().unwrap();
-    let rows = compare(&a, &reg).unwrap();
+    let rows = compare(&a, &reg, &Exec::Current).unwrap();
     println!("{}", ldpm::compare::markdown(&rows));
     assert_eq!(rows.len(), 8);
     assert!(rows.iter().all(|r| r.status == Status::Completed));
@@ -105,7 +106,7 @@ fn analytic_solutions_score_runs_and_outputs_are_written() {
         ..args("scenarios/bar-wave.ron", &[], &[])
     };
     let reg = ldpm::registry().unwrap();
-    let text = ldpm::compare::command(&a, &reg).unwrap();
+    let text = ldpm::compare::command(&a, &reg, &Exec::Current).unwrap();
     assert!(text.starts_with("| integrator | status |"), "{text}");
     let runs: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("runs.json")).unwrap()).unwrap();
@@ -160,6 +161,7 @@ fn svg_marks_only_the_pareto_front_filled() {
             &["GravouilCombescure(dt: 4e-7, ratio: [1, 10])"],
         ),
         &reg,
+        &Exec::Current,
     )
     .unwrap();
     let doc_text = svg(&rows);

@@ -11,6 +11,7 @@
 //! * Memory: `Domain::bytes` (what `ldpm check` reports per facet and per particle) equals the
 //!   heap a domain holds, measured by the same allocator.
 
+use ldpm_engine::exec::Exec;
 use ldpm_engine::model::PARALLEL_MIN_FACETS;
 use ldpm_engine::run::{self, Prepared, RunOptions, Status, Summary};
 use ldpm_engine::scenario::Scene;
@@ -98,7 +99,7 @@ fn prepared(integrator: &str, duration: f64) -> Prepared {
         Path::new("tests"),
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let p = run::prepare(scene).unwrap_or_else(|e| panic!("{}", e.1));
+    let p = run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
     assert!(p.refusal().is_none(), "{:?}", p.refusal());
     p
 }
@@ -111,7 +112,7 @@ fn run_with_threads(integrator: &str, threads: usize) -> Summary {
     pool.install(|| {
         let p = prepared(integrator, 3e-6);
         // Every domain takes the parallel path.
-        for part in p.integrator.parts() {
+        for part in p.stepper.parts() {
             assert!(
                 part.domain.facets.len() >= PARALLEL_MIN_FACETS,
                 "{integrator}: part {} has {} facets, below the parallel threshold {}",
@@ -128,6 +129,7 @@ fn run_with_threads(integrator: &str, threads: usize) -> Summary {
                 keep_history: true,
                 ..Default::default()
             },
+            &Exec::Current,
         );
         assert_eq!(s.status, Status::Completed, "{integrator}: {}", s.message);
         s
@@ -200,13 +202,13 @@ fn gravouil_combescure_same_bits_for_1_and_2_threads() {
 
 /// Allocations made by `n` steps after `warm` warm-up steps.
 fn allocations_in_steps(p: &mut Prepared, warm: u64, n: u64) -> u64 {
-    let h = p.integrator.macro_step();
+    let h = p.stepper.macro_step();
     for k in 0..warm {
-        p.integrator.advance(k as f64 * h);
+        p.stepper.advance(k as f64 * h);
     }
     let a0 = ALLOCATIONS.load(Ordering::SeqCst);
     for k in warm..warm + n {
-        p.integrator.advance(k as f64 * h);
+        p.stepper.advance(k as f64 * h);
     }
     ALLOCATIONS.load(Ordering::SeqCst) - a0
 }
@@ -265,13 +267,13 @@ fn allocations_of_run(integrator: &str, duration: f64, dir: &Path) -> (u64, u64)
         Path::new("tests"),
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let p = run::prepare(scene).unwrap_or_else(|e| panic!("{}", e.1));
+    let p = run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
     let opts = RunOptions {
         out_dir: Some(dir.to_path_buf()),
         ..Default::default()
     };
     let a0 = ALLOCATIONS.load(Ordering::SeqCst);
-    let s = run::run(p, &opts);
+    let s = run::run(p, &opts, &Exec::Current);
     let n = ALLOCATIONS.load(Ordering::SeqCst) - a0;
     assert_eq!(s.status, Status::Completed, "{integrator}: {}", s.message);
     let csv = std::fs::read_to_string(dir.join("history.csv")).unwrap();
@@ -320,9 +322,10 @@ fn serial_path_steps_do_not_allocate() {
     let mut p = ldpm::prepare(
         Path::new("scenarios/dogbone-cubic.ron"),
         &ldpm::registry().unwrap(),
+        &Exec::Current,
     )
     .unwrap_or_else(|e| panic!("{}", e.1));
-    for part in p.integrator.parts() {
+    for part in p.stepper.parts() {
         assert!(part.domain.facets.len() < PARALLEL_MIN_FACETS);
     }
     let n = allocations_in_steps(&mut p, 3, 50);
@@ -342,7 +345,7 @@ fn domain_bytes_match_the_heap_it_holds() {
         (
             "S",
             (0..model.facets.len() as u32)
-                .filter(|&k| p.partition.in_s[k as usize])
+                .filter(|&k| p.plan.facet_level[k as usize] == 0)
                 .collect(),
         ),
     ] {

@@ -24,7 +24,8 @@
 //! `cargo test --test dogbone -- --nocapture` prints the numbers; add `--include-ignored` for
 //! the full scene. Wall-clock speedups depend on what else the machine runs.
 
-use ldpm_engine::integrator::Integrator;
+use ldpm_engine::exec::Exec;
+use ldpm_engine::integrator::IntegratorSpec;
 use ldpm_engine::run::{self, RunOptions, Status, Summary};
 use ldpm_engine::scenario::{parse_spec, Scene};
 use std::path::{Path, PathBuf};
@@ -78,7 +79,7 @@ fn run_with(
     let reg = ldpm::registry().unwrap();
     let mut parsed = Scene::parse(text, file, &reg).unwrap_or_else(|e| panic!("{e}"));
     if let Some(spec) = integrator {
-        parsed.integrator = parse_spec::<dyn Integrator>(&reg, spec)
+        parsed.integrator = parse_spec::<dyn IntegratorSpec>(&reg, spec)
             .unwrap_or_else(|e| panic!("integrator '{spec}': {e}"));
         parsed.splitter = None;
     }
@@ -86,7 +87,7 @@ fn run_with(
     let scene =
         Scene::compile_with_mesh(parsed, Some(mesh.clone()), text, file, &dir.join(file), dir)
             .unwrap_or_else(|e| panic!("{e}"));
-    let prepared = run::prepare(scene).unwrap_or_else(|e| panic!("{}", e.1));
+    let prepared = run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
     let summary = run::run(
         prepared,
         &RunOptions {
@@ -94,6 +95,7 @@ fn run_with(
             keep_history: true,
             ..Default::default()
         },
+        &Exec::Current,
     );
     assert_eq!(summary.status, Status::Completed, "{}", summary.message);
     summary
@@ -157,15 +159,16 @@ fn gc_against_cd(label: &str, text: &str, file: &str, dir: &Path) {
         / peak_cd;
     let peak_err = (peak_gc - peak_cd).abs() / peak_cd;
     let last = f_cd.len() - 1;
-    let ie_frac = gc.interface_energy.abs() / gc.energies.external_work;
+    let ie_frac = gc.diagnostic("interface_energy").abs() / gc.energies.external_work;
     let ke_frac = k_cd[k_peak] / w_cd[k_peak];
     let speed_wall = cd.wall_s / gc.wall_s;
     let speed_cpu = cd.cpu_s / gc.cpu_s;
+    let (n_s, n_l) = (gc.levels[0].facets, gc.levels[1].facets);
     println!(
         "{label}: {} facets ({} in S, f = {:.4}), dt = {dt:e} s, m = {m}, m dt = {:e} s; mesh built in {t_mesh:.2} s",
-        gc.facets_s + gc.facets_l,
-        gc.facets_s,
-        gc.facets_s as f64 / (gc.facets_s + gc.facets_l) as f64,
+        n_s + n_l,
+        n_s,
+        n_s as f64 / (n_s + n_l) as f64,
         gc.macro_dt
     );
     println!(
@@ -182,7 +185,7 @@ fn gc_against_cd(label: &str, text: &str, file: &str, dir: &Path) {
     );
     println!(
         "  interface energy {:.4e} J = {:.3e} of the external work {:.4e} J (GC); kinetic energy at the peak {:.3}% of the external work (CD)",
-        gc.interface_energy,
+        gc.diagnostic("interface_energy"),
         ie_frac,
         gc.energies.external_work,
         100.0 * ke_frac
@@ -224,7 +227,7 @@ fn gc_against_cd(label: &str, text: &str, file: &str, dir: &Path) {
         "not quasi-static: E_kin = {ke_frac:.3} W_ext at the peak"
     );
     // The ideal speedup of the partition, from the counts.
-    let f = gc.facets_s as f64 / (gc.facets_s + gc.facets_l) as f64;
+    let f = n_s as f64 / (n_s + n_l) as f64;
     assert!((gc.speedup_ideal - 1.0 / (f + (1.0 - f) / m as f64)).abs() < 1e-9);
 }
 
@@ -260,29 +263,30 @@ fn dogbone_full_gc_matches_central_difference() {
 #[test]
 fn dogbone_scene_partition_and_steps() {
     let reg = ldpm::registry().unwrap();
-    let p = ldpm::prepare(&scenarios_dir().join("dogbone.ron"), &reg)
+    let p = ldpm::prepare(&scenarios_dir().join("dogbone.ron"), &reg, &Exec::Current)
         .unwrap_or_else(|e| panic!("{}", e.1));
     assert!(p.problems.is_empty(), "{:?}", p.problems);
-    let used: Vec<f64> = p.used.iter().map(|u| u.1).collect();
+    let used: Vec<f64> = p.checks.iter().map(|c| c.dt).collect();
     assert_eq!(used.len(), 2, "two subdomains");
     let (lo, hi) = used
         .iter()
         .fold((f64::INFINITY, 0.0f64), |a, &u| (a.0.min(u), a.1.max(u)));
     let m = (hi / lo).round() as usize;
-    let s = p.partition.in_s.iter().filter(|&&b| b).count();
-    let f = s as f64 / p.partition.in_s.len() as f64;
+    let nf = p.plan.facet_level.len();
+    let s = p.plan.facet_counts()[0];
+    let f = s as f64 / nf as f64;
     let ideal = 1.0 / (f + (1.0 - f) / m as f64);
     println!(
         "dogbone.ron: {} facets, f = {f:.4} in S, m = {m}, ideal speedup {ideal:.3}; stable steps {:?}",
-        p.partition.in_s.len(),
-        p.stable.iter().map(|(n, g)| (n.clone(), g.dt)).collect::<Vec<_>>()
+        nf,
+        p.checks.iter().map(|c| (c.name.clone(), c.stable.dt)).collect::<Vec<_>>()
     );
     assert!(m >= 4, "m = {m}");
     assert!(ideal > 1.5, "ideal speedup {ideal}");
     // The facets of S lie in the refined neck (the fine zone and its graded transition).
     let model = &p.scene.model;
-    for (k, &in_s) in p.partition.in_s.iter().enumerate() {
-        if in_s {
+    for (k, &level) in p.plan.facet_level.iter().enumerate() {
+        if level == 0 {
             let y = model.facets.centroid[k].y;
             assert!((0.05..=0.10).contains(&y), "S facet {k} at y = {y}");
         }

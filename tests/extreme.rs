@@ -3,6 +3,7 @@
 //! was written before the stop).
 
 use ldpm::{prepare, run_file};
+use ldpm_engine::exec::Exec;
 use ldpm_engine::run::{RunOptions, Status, Summary};
 use std::path::Path;
 
@@ -18,6 +19,7 @@ fn run(name: &str) -> Summary {
         Path::new(&format!("scenarios/extreme/{name}.ron")),
         &reg,
         &opts,
+        &Exec::Current,
     )
 }
 
@@ -72,7 +74,7 @@ fn a_particle_with_1e_4_of_the_mass_is_refused_by_name() {
     assert_eq!(s.status, Status::Unstable);
     assert_eq!(
         s.message,
-        "the step 1.0000e-7 s on subdomain whole exceeds its guaranteed stable step 2.7385e-8 s (Gershgorin bound, controlled by particle 62); reduce dt, or set health: (allow_unstable: true) to run anyway"
+        "the step 1.0000e-7 s on level 0 (subdomain whole) exceeds its guaranteed stable step 2.7385e-8 s (Gershgorin bound, controlled by particle 62); reduce dt, or set health: (allow_unstable: true) to run anyway"
     );
 }
 
@@ -158,16 +160,24 @@ fn high_velocity_impact_runs_and_dissipates() {
 #[test]
 fn zero_area_and_zero_length_facets_are_clear_errors() {
     let reg = ldpm::registry().unwrap();
-    let e = prepare(Path::new("scenarios/extreme/zero-area.ron"), &reg)
-        .err()
-        .unwrap();
+    let e = prepare(
+        Path::new("scenarios/extreme/zero-area.ron"),
+        &reg,
+        &Exec::Current,
+    )
+    .err()
+    .unwrap();
     assert_eq!(
         e.1,
         "scenarios/extreme/zero-area.ron:3:5: mesh Import: scenarios/extreme/zero-area.mesh: facet 1 (particles 1-2) has a non-positive area 0 m²"
     );
-    let e = prepare(Path::new("scenarios/extreme/zero-length.ron"), &reg)
-        .err()
-        .unwrap();
+    let e = prepare(
+        Path::new("scenarios/extreme/zero-length.ron"),
+        &reg,
+        &Exec::Current,
+    )
+    .err()
+    .unwrap();
     assert_eq!(
         e.1,
         "scenarios/extreme/zero-length.ron:3:5: mesh Import: scenarios/extreme/zero-length.mesh: facet 1 has zero length: particles 1 and 2 coincide"

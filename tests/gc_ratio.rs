@@ -1,6 +1,7 @@
 //! A ratio suggested by the ByStableStep splitter is capped by L's guaranteed stable step once
 //! the interface masses are split, so `ldpm run` never refuses a scene for its own suggestion.
 
+use ldpm_engine::exec::Exec;
 use ldpm_engine::run;
 use ldpm_engine::scenario::Scene;
 use std::path::Path;
@@ -27,11 +28,13 @@ fn suggested_ratio_is_capped_by_the_stable_step_of_l() {
         Path::new("scenarios"),
     )
     .unwrap();
-    let prep = run::prepare(scene).map_err(|e| e.1).unwrap();
+    let prep = run::prepare(scene, &Exec::Current)
+        .map_err(|e| e.1)
+        .unwrap();
     assert!(prep.problems.is_empty(), "{:?}", prep.problems);
-    let m = prep.integrator.macro_step() / prep.integrator.fine_step();
+    let m = prep.stepper.macro_step() / prep.scene.file.integrator.value.fine_step();
     assert_eq!(m.round(), 6.0);
-    let lines = prep.integrator.describe().join("\n");
+    let lines = prep.stepper.describe().join("\n");
     assert!(
         lines.contains("m = 6 (suggested by the splitter, capped at 0.95 of L's stable step)"),
         "{lines}"

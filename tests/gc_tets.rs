@@ -1,11 +1,13 @@
 //! A tet's volumetric strain ε_V needs all four of its nodes, so no tet may be split between
 //! the subdomains S and L: `run::prepare` closes the splitter's partition over tets
-//! (`Partition::close_over_tets`). With m = 1 Gravouil–Combescure is central difference
+//! (`SplitPlan::close_over_tets`). With m = 1 Gravouil–Combescure is central difference
 //! written on two subdomains, so on an LDPM mesh with a material that reads ε_V (Polymer) the
 //! two must agree to round-off on the closed partition, and part on the raw one.
 
-use ldpm_engine::integrator::{Integrator, Part, Partition};
+use ldpm_engine::exec::Exec;
+use ldpm_engine::integrator::Part;
 use ldpm_engine::model::Model;
+use ldpm_engine::plan::{SplitContext, SplitPlan};
 use ldpm_engine::run;
 use ldpm_engine::scenario::Scene;
 use std::path::Path;
@@ -60,14 +62,19 @@ fn global_u(model: &Model, parts: &[Part<'_>]) -> Vec<f64> {
     u
 }
 
-fn drive(mut sc: Scene, partition: &Partition) -> Vec<f64> {
-    let integrator: &mut Box<dyn Integrator> = &mut sc.file.integrator.value;
-    integrator.setup(&sc.model, partition).unwrap();
+fn drive(sc: Scene, plan: &SplitPlan) -> Vec<f64> {
+    let mut integrator = sc
+        .file
+        .integrator
+        .value
+        .build(&sc.model, plan, &Exec::Current)
+        .unwrap();
     let h = integrator.macro_step();
     for k in 0..STEPS {
         integrator.advance(k as f64 * h);
     }
-    global_u(&sc.model, &integrator.parts())
+    let u = global_u(&sc.model, &integrator.parts());
+    u
 }
 
 fn rel_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -81,29 +88,32 @@ fn partition_closed_over_tets_keeps_gc_ratio_one_equal_to_central_difference() {
     let gc = format!("GravouilCombescure(dt: {DT:e}, ratio: 1)");
     let cd = format!("CentralDifference(dt: {DT:e})");
     // The partition `ldpm run` uses, and the splitter's own.
-    let prep = run::prepare(scene(&gc)).unwrap_or_else(|e| panic!("{}", e.1));
-    let closed = prep.partition.clone();
+    let prep = run::prepare(scene(&gc), &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
+    let closed = prep.plan.clone();
     let moved = prep.closed_over_tets;
     let sc = scene(&gc);
     let split = sc.file.splitter.as_ref().unwrap();
     let raw = split
         .value
-        .split(&sc.model, &ldpm_engine::integrator::SplitContext { dt: DT })
+        .split(&sc.model, &SplitContext { dt: DT })
         .unwrap();
     let model = &sc.model;
     assert!(model.needs_volumetric_strain());
     // The closure only adds facets to S, exactly `moved` of them, and leaves no tet split.
-    let added = (0..raw.in_s.len())
-        .filter(|&k| closed.in_s[k] && !raw.in_s[k])
-        .count();
-    assert!((0..raw.in_s.len()).all(|k| closed.in_s[k] || !raw.in_s[k]));
+    let (fine, raw_fine) = (
+        |k: usize| closed.facet_level[k] == 0,
+        |k: usize| raw.facet_level[k] == 0,
+    );
+    let nf = raw.facet_level.len();
+    let added = (0..nf).filter(|&k| fine(k) && !raw_fine(k)).count();
+    assert!((0..nf).all(|k| fine(k) || !raw_fine(k)));
     assert_eq!(added, moved);
     assert!(moved > 0, "the slab splits tets");
     let mut side = vec![None; model.tets.len()];
     for (k, &t) in model.facets.tet.iter().enumerate() {
         let s = &mut side[t as usize];
-        assert!(s.is_none_or(|b| b == closed.in_s[k]), "tet {t} is split");
-        *s = Some(closed.in_s[k]);
+        assert!(s.is_none_or(|b| b == fine(k)), "tet {t} is split");
+        *s = Some(fine(k));
     }
     let mut again = closed.clone();
     assert_eq!(again.close_over_tets(model), 0, "closing is idempotent");

@@ -17,6 +17,7 @@
 mod common;
 
 use glam::DVec3;
+use ldpm_engine::exec::Exec;
 use ldpm_engine::kinematics::facet_strain;
 use ldpm_engine::model::Domain;
 use ldpm_engine::run::{self, History, Prepared, RunOptions, Status, Summary};
@@ -36,7 +37,8 @@ fn g_t() -> f64 {
 
 fn prepare_file(path: &str) -> Prepared {
     let reg = ldpm::registry().unwrap();
-    ldpm::prepare(Path::new(path), &reg).unwrap_or_else(|e| panic!("{path}: {}", e.1))
+    ldpm::prepare(Path::new(path), &reg, &Exec::Current)
+        .unwrap_or_else(|e| panic!("{path}: {}", e.1))
 }
 
 fn run_kept(prep: Prepared) -> Summary {
@@ -47,6 +49,7 @@ fn run_kept(prep: Prepared) -> Summary {
             keep_history: true,
             ..Default::default()
         },
+        &Exec::Current,
     )
 }
 
@@ -192,7 +195,7 @@ struct FacetLedger {
 fn run_with_facet_ledger(prep: Prepared) -> FacetLedger {
     let Prepared {
         scene,
-        mut integrator,
+        stepper: mut integrator,
         ..
     } = prep;
     let dt = integrator.macro_step();

@@ -3,9 +3,11 @@
 
 mod common;
 
-use ldpm_engine::integrator::{Integrator, SubdomainSplitter};
+use ldpm_engine::exec::Exec;
+use ldpm_engine::integrator::IntegratorSpec;
 use ldpm_engine::material::MaterialKernel;
 use ldpm_engine::mesh::MeshSource;
+use ldpm_engine::plan::SubdomainSplitter;
 use ldpm_engine::registry::Registry;
 use ldpm_engine::run::{self, RunOptions, Status};
 use ldpm_plugin_example as _;
@@ -23,7 +25,7 @@ fn builtin_names_are_exactly_these() {
         ["BilinearSpring", "DamageLattice", "Elastic", "Polymer"]
     );
     assert_eq!(
-        r.names::<dyn Integrator>(),
+        r.names::<dyn IntegratorSpec>(),
         ["CentralDifference", "GravouilCombescure"]
     );
     assert_eq!(
@@ -108,6 +110,7 @@ fn reaction(v: f64) -> f64 {
             no_files: true,
             ..Default::default()
         },
+        &Exec::Current,
     );
     assert_eq!(s.status, Status::Completed, "{}", s.message);
     s.monitors["F"].last / s.monitors["u"].last

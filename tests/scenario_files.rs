@@ -3,6 +3,7 @@
 //! its first line as `// error: <message>`. `LDPM_BLESS=1 cargo test --test scenario_files`
 //! rewrites those lines from the current messages (review the diff before committing).
 
+use ldpm_engine::exec::Exec;
 use ldpm_plugin_example as _;
 use std::path::{Path, PathBuf};
 
@@ -18,7 +19,9 @@ fn files(dir: &str) -> Vec<PathBuf> {
 
 fn message(path: &Path) -> Result<(), String> {
     let reg = ldpm::registry().unwrap();
-    ldpm::prepare(path, &reg).map(|_| ()).map_err(|e| e.1)
+    ldpm::prepare(path, &reg, &Exec::Current)
+        .map(|_| ())
+        .map_err(|e| e.1)
 }
 
 #[test]

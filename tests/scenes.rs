@@ -24,7 +24,8 @@ fn every_shipped_scene_passes_check() {
         if p.components().any(|c| c.as_os_str() == "extreme") {
             continue;
         }
-        let prep = ldpm::prepare(&p, &reg).unwrap_or_else(|e| panic!("{}: {}", p.display(), e.1));
+        let prep = ldpm::prepare(&p, &reg, &ldpm_engine::exec::Exec::Current)
+            .unwrap_or_else(|e| panic!("{}: {}", p.display(), e.1));
         assert!(
             prep.refusal().is_none(),
             "{}: {:?}",

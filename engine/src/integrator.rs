@@ -219,6 +219,33 @@ pub trait Stepper: Send {
     }
 }
 
+impl<S: Stepper + ?Sized> Stepper for Box<S> {
+    fn macro_step(&self) -> f64 {
+        (**self).macro_step()
+    }
+    fn advance(&mut self, t: f64) {
+        (**self).advance(t)
+    }
+    fn parts(&self) -> Parts<'_> {
+        (**self).parts()
+    }
+    fn step_uses(&self) -> Vec<StepUse> {
+        (**self).step_uses()
+    }
+    fn columns(&self) -> &'static [&'static str] {
+        (**self).columns()
+    }
+    fn record(&self, row: &mut Vec<f64>) {
+        (**self).record(row)
+    }
+    fn report(&self) -> Vec<(&'static str, f64)> {
+        (**self).report()
+    }
+    fn describe(&self) -> Vec<String> {
+        (**self).describe()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::State;

@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+use ldpm_engine::exec::Exec;
 use ldpm_engine::run::{self, Prepared};
 use ldpm_engine::scenario::Scene;
 use std::path::Path;
@@ -21,11 +22,11 @@ pub fn scene(text: &str) -> Scene {
 
 /// Parse, compile and prepare a scene given as text.
 pub fn prepared(text: &str) -> Prepared {
-    run::prepare(scene(text)).unwrap_or_else(|e| panic!("{}", e.1))
+    run::prepare(scene(text), &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1))
 }
 
 /// Copy of the DOF vector of the single part of a prepared scene: (u, v).
 pub fn fields(p: &Prepared) -> (Vec<f64>, Vec<f64>) {
-    let parts = p.integrator.parts();
+    let parts = p.stepper.parts();
     (parts[0].state.u.clone(), parts[0].state.v.clone())
 }

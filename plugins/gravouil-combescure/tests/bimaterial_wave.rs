@@ -13,7 +13,7 @@
 mod common;
 use common::*;
 use ldpm_central_difference::CentralDifference;
-use ldpm_engine::integrator::Integrator;
+use ldpm_engine::integrator::Stepper;
 use ldpm_gravouil_combescure::GravouilCombescure;
 
 const RHO1: f64 = 7800.0;
@@ -67,7 +67,7 @@ struct Hist {
     gap: Vec<f64>,
 }
 
-fn record<I: Integrator>(h: &mut Hist, i: &I, model: &ldpm_engine::model::Model, t: f64) {
+fn record<I: Stepper>(h: &mut Hist, i: &I, model: &ldpm_engine::model::Model, t: f64) {
     let parts = i.parts();
     let u = global_u(&parts, model);
     let v_at = |p: u32| {
@@ -130,8 +130,8 @@ fn transmitted_and_reflected_waves_match_the_impedance_solution_for_every_ratio(
     let steps_fine = (8e-4 / dt).round() as u64;
     // Single-step reference: central difference with the fine step.
     let mut reference = Hist::default();
-    let mut cd = CentralDifference::new(dt, 0.0);
-    drive(&mut cd, model, &part, steps_fine, |i, _, t| {
+    let cd = CentralDifference::new(dt, 0.0);
+    drive(&cd, model, &part, steps_fine, |i, _, t| {
         record(&mut reference, i, model, t)
     });
     let (z1, z2) = (z1(), z2());
@@ -176,10 +176,13 @@ fn transmitted_and_reflected_waves_match_the_impedance_solution_for_every_ratio(
     println!("    m | impedance err | v err max/|v_I| | v err rms/|v_I| | sigma err max/sigma_I | interface loss / W_ext | max step increase of W_iface / W_ext | max W_iface(t)/W_ext(t) | max W_iface/G | (E_mech - W_ext) max / W_ext | drift max [m] | jump max [m/s]");
     for m in [1usize, 2, 5, 10, 20] {
         let mut h = Hist::default();
-        let mut gc = GravouilCombescure::new(dt, Some(m));
-        drive(&mut gc, model, &part, steps_fine / m as u64, |i, _, t| {
-            record(&mut h, i, model, t)
-        });
+        let gc = drive(
+            &GravouilCombescure::new(dt, Some(m)),
+            model,
+            &part,
+            steps_fine / m as u64,
+            |i, _, t| record(&mut h, i, model, t),
+        );
         let imp = report(&format!("GC m={m}"), &plateaus(&h));
         // Against the reference at the common (coarse) times.
         let (mut ev, mut ev2, mut es) = (0.0f64, 0.0, 0.0f64);

@@ -7,7 +7,9 @@
 mod common;
 use common::*;
 use ldpm_central_difference::CentralDifference;
-use ldpm_engine::integrator::{Integrator, SplitContext};
+use ldpm_engine::exec::Exec;
+use ldpm_engine::integrator::Stepper;
+use ldpm_engine::plan::SplitContext;
 use ldpm_engine::run::{self, RunOptions, Status};
 use ldpm_gravouil_combescure::GravouilCombescure;
 use std::time::Instant;
@@ -19,17 +21,18 @@ fn dogbone_reaction_history_and_peak_match_central_difference() {
     let dt = sc.file.integrator.value.fine_step();
     let split = sc.file.splitter.as_ref().unwrap();
     let ctx = SplitContext { dt };
-    let part = split.value.split(model, &ctx).unwrap();
-    let m = split.value.suggested_ratio(model, &ctx).unwrap();
+    let mut part = split.value.split(model, &ctx).unwrap();
+    part.close_over_tets(model);
+    let m = part.ratios[0].unwrap();
     let duration = sc.file.duration.0;
     let coarse_steps = (duration / (m as f64 * dt)).round() as u64;
     let bottom = model.sets["bottom"].clone();
     let z = 2;
 
     let mut f_cd = Vec::new();
-    let mut cd = CentralDifference::new(dt, 0.0);
+    let cd = CentralDifference::new(dt, 0.0);
     let t0 = Instant::now();
-    drive(&mut cd, model, &part, coarse_steps * m as u64, |i, k, _| {
+    drive(&cd, model, &part, coarse_steps * m as u64, |i, k, _| {
         if k % m as u64 == 0 {
             f_cd.push(reaction(&i.parts(), model, &bottom, z));
         }
@@ -37,9 +40,9 @@ fn dogbone_reaction_history_and_peak_match_central_difference() {
     let wall_cd = t0.elapsed().as_secs_f64();
 
     let mut f_gc = Vec::new();
-    let mut gc = GravouilCombescure::new(dt, Some(m));
+    let gc_spec = GravouilCombescure::new(dt, Some(m));
     let t0 = Instant::now();
-    drive(&mut gc, model, &part, coarse_steps, |i, _, _| {
+    let gc = drive(&gc_spec, model, &part, coarse_steps, |i, _, _| {
         f_gc.push(reaction(&i.parts(), model, &bottom, z))
     });
     let wall_gc = t0.elapsed().as_secs_f64();
@@ -62,15 +65,15 @@ fn dogbone_reaction_history_and_peak_match_central_difference() {
         .sqrt()
         / peak_cd;
     let peak_err = (peak_gc - peak_cd).abs() / peak_cd;
-    let ns = part.in_s.iter().filter(|&&b| b).count();
-    let f = ns as f64 / part.in_s.len() as f64;
+    let ns = part.facet_counts()[0];
+    let f = ns as f64 / part.facet_level.len() as f64;
     let ideal = 1.0 / (f + (1.0 - f) / m as f64);
     let ie = gc.interface().unwrap();
     let parts = gc.parts();
     let w_ext: f64 = parts.iter().map(|p| p.state.ledger.external_work).sum();
     println!(
         "dog-bone: {} facets, f = {f:.4} in S, m = {m} (suggested), dt = {dt:e} s",
-        part.in_s.len()
+        part.facet_level.len()
     );
     println!(
         "  peak reaction: CD {peak_cd:.6e} N at t = {:.4e} s, GC {peak_gc:.6e} N: difference {:.4}%",
@@ -100,13 +103,14 @@ fn dogbone_reaction_history_and_peak_match_central_difference() {
 
     // The scene itself runs through the run loop and completes.
     let summary = run::run(
-        run::prepare(sc).unwrap_or_else(|e| panic!("{}", e.1)),
+        run::prepare(sc, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1)),
         &RunOptions {
             no_files: true,
             ..Default::default()
         },
+        &Exec::Current,
     );
     assert_eq!(summary.status, Status::Completed, "{}", summary.message);
     assert!((summary.speedup_ideal - ideal).abs() < 1e-9);
-    assert_eq!(summary.facets_s, ns);
+    assert_eq!(summary.levels[0].facets, ns);
 }

@@ -6,7 +6,7 @@
 mod common;
 use common::*;
 use ldpm_central_difference::CentralDifference;
-use ldpm_engine::integrator::Integrator;
+use ldpm_engine::integrator::Stepper;
 use ldpm_gravouil_combescure::GravouilCombescure;
 
 const BAR: &str = r#"(
@@ -31,18 +31,18 @@ fn bar(splitter: &str) -> ldpm_engine::scenario::Scene {
 fn compare(sc: &ldpm_engine::scenario::Scene, dt: f64, steps: u64) -> (f64, f64, f64) {
     let model = &sc.model;
     let part = partition(sc, dt);
-    let mut cd = CentralDifference::new(dt, 0.0);
+    let cd = CentralDifference::new(dt, 0.0);
     let mut u_cd = Vec::new();
     let mut e_cd = 0.0;
-    drive(&mut cd, model, &part, steps, |i, k, _| {
+    drive(&cd, model, &part, steps, |i, k, _| {
         if k == steps {
             u_cd = global_u(&i.parts(), model);
             e_cd = balance(&i.parts()).0;
         }
     });
-    let mut gc = GravouilCombescure::new(dt, Some(1));
+    let gc_spec = GravouilCombescure::new(dt, Some(1));
     let mut out = (0.0, 0.0, 0.0);
-    drive(&mut gc, model, &part, steps, |i, k, _| {
+    drive(&gc_spec, model, &part, steps, |i, k, _| {
         if k == steps {
             let parts = i.parts();
             let u = global_u(&parts, model);
@@ -115,8 +115,9 @@ fn ratio_one_reproduces_central_difference_on_a_cubic_lattice_with_prescribed_in
     assert!(ie < 1e-12, "{ie}");
     assert!(eb < 1e-10, "{eb}");
     // The interface carries prescribed DOFs that are kept out of the multiplier system.
-    let mut gc = GravouilCombescure::new(dt, Some(1));
-    gc.setup(&sc.model, &partition(&sc, dt)).unwrap();
+    let gc = GravouilCombescure::new(dt, Some(1))
+        .stepper(&sc.model, &partition(&sc, dt))
+        .unwrap();
     let (free, prescribed) = gc.multiplier_count();
     println!("multipliers {free}, interface DOFs prescribed on both copies {prescribed}");
     assert!(prescribed > 0 && free > 0);
@@ -128,16 +129,16 @@ fn single_splitter_is_central_difference_with_the_coarse_step_bit_for_bit() {
     let model = &sc.model;
     let part = partition(&sc, 1e-7);
     let (m, dt) = (3, 1e-7);
-    let mut cd = CentralDifference::new(m as f64 * dt, 0.0);
+    let cd = CentralDifference::new(m as f64 * dt, 0.0);
     let mut u_cd = Vec::new();
-    drive(&mut cd, model, &part, 500, |i, k, _| {
+    drive(&cd, model, &part, 500, |i, k, _| {
         if k == 500 {
             u_cd = global_u(&i.parts(), model);
         }
     });
-    let mut gc = GravouilCombescure::new(dt, Some(m));
+    let gc_spec = GravouilCombescure::new(dt, Some(m));
     let mut u_gc = Vec::new();
-    drive(&mut gc, model, &part, 500, |i, k, _| {
+    drive(&gc_spec, model, &part, 500, |i, k, _| {
         if k == 500 {
             assert_eq!(i.parts().len(), 1);
             assert!(i.interface().is_none());

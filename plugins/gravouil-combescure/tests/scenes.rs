@@ -2,6 +2,7 @@
 
 mod common;
 use common::*;
+use ldpm_engine::exec::Exec;
 use ldpm_engine::registry::{Plugin, PluginKind};
 use ldpm_engine::run::{self, RunOptions, Status};
 use ldpm_gravouil_combescure::GravouilCombescure;
@@ -21,9 +22,9 @@ fn documented_parameters_match_the_fields() {
 #[test]
 fn bimaterial_bar_scene_runs_with_interface_diagnostics() {
     let sc = scenario_file("bimaterial-bar.ron");
-    let prep = run::prepare(sc).unwrap_or_else(|e| panic!("{}", e.1));
+    let prep = run::prepare(sc, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
     assert!(prep.problems.is_empty(), "{:?}", prep.problems);
-    let lines = prep.integrator.describe().join("\n");
+    let lines = prep.stepper.describe().join("\n");
     println!("{lines}");
     for want in [
         "m = 10 (given)",
@@ -39,15 +40,23 @@ fn bimaterial_bar_scene_runs_with_interface_diagnostics() {
             no_files: true,
             ..Default::default()
         },
+        &Exec::Current,
     );
     println!(
         "{:?}: {}; interface energy {:.4e} J of W_ext {:.4e} J; speedup_ideal {:.3}",
-        s.status, s.message, s.interface_energy, s.energies.external_work, s.speedup_ideal
+        s.status,
+        s.message,
+        s.diagnostic("interface_energy"),
+        s.energies.external_work,
+        s.speedup_ideal
     );
     assert_eq!(s.status, Status::Completed);
-    assert_eq!((s.facets_s, s.facets_l), (400, 400));
+    assert_eq!((s.levels[0].facets, s.levels[1].facets), (400, 400));
     assert!((s.speedup_ideal - 1.0 / (0.5 + 0.5 / 10.0)).abs() < 1e-12);
-    assert!(s.interface_energy >= 0.0 && s.interface_energy < 1e-3 * s.energies.external_work);
+    assert!(
+        s.diagnostic("interface_energy") >= 0.0
+            && s.diagnostic("interface_energy") < 1e-3 * s.energies.external_work
+    );
     assert!(s.energy_error_max < 1e-3);
 }
 
@@ -74,7 +83,7 @@ fn prepared(integrator: &str, splitter: &str) -> Result<run::Prepared, String> {
         std::path::Path::new("."),
     )
     .map_err(|e| e.to_string())?;
-    run::prepare(sc).map_err(|e| e.1)
+    run::prepare(sc, &Exec::Current).map_err(|e| e.1)
 }
 
 #[test]
@@ -91,14 +100,14 @@ fn ratio_comes_from_the_scene_or_the_splitter_else_setup_fails() {
     .unwrap();
     // Every particle is below the threshold: L is empty, so any ratio is stable for it and
     // the suggestion is 1.
-    assert_eq!(p.integrator.macro_step(), 1e-6);
+    assert_eq!(p.stepper.macro_step(), 1e-6);
     let p = prepared(
         "GravouilCombescure(dt: 1e-6, ratio: 4)",
         "splitter: Single(),",
     )
     .unwrap();
-    assert_eq!(p.integrator.macro_step(), 4e-6);
-    assert_eq!(p.integrator.parts().len(), 1);
+    assert_eq!(p.stepper.macro_step(), 4e-6);
+    assert_eq!(p.stepper.parts().len(), 1);
     for (bad, msg) in [
         (
             "GravouilCombescure(dt: 1e-6, ratio: 0)",
@@ -131,6 +140,6 @@ fn gamma_above_one_half_is_checked_against_its_own_stability_limit() {
         "splitter: Single(),",
     )
     .unwrap();
-    let used = p.used.iter().find(|u| u.0 == "L").unwrap().1;
+    let used = p.checks.iter().find(|c| c.name == "L").unwrap().dt_checked;
     assert!((used - 2e-6 * 2f64.sqrt()).abs() < 1e-18);
 }

@@ -4,7 +4,8 @@
 
 mod common;
 use common::*;
-use ldpm_engine::integrator::Integrator;
+use ldpm_engine::exec::Exec;
+use ldpm_engine::integrator::Stepper;
 use ldpm_engine::run::{self, RunOptions, Status};
 use ldpm_gravouil_combescure::GravouilCombescure;
 
@@ -29,8 +30,9 @@ fn text(dt: f64, m: usize, duration: f64) -> String {
 
 /// Guaranteed stable steps (S, L) of the split with ratio m.
 fn bounds(m: usize) -> (f64, f64) {
-    let p = run::prepare(scene(&text(1e-9, m, 1e-6))).unwrap_or_else(|e| panic!("{}", e.1));
-    let get = |n: &str| p.stable.iter().find(|s| s.0 == n).unwrap().1.dt;
+    let p = run::prepare(scene(&text(1e-9, m, 1e-6)), &Exec::Current)
+        .unwrap_or_else(|e| panic!("{}", e.1));
+    let get = |n: &str| p.checks.iter().find(|c| c.name == n).unwrap().stable.dt;
     (get("S"), get("L"))
 }
 
@@ -53,13 +55,15 @@ fn coarse_step_above_the_stable_step_of_l_is_refused_and_just_below_runs_1e5_ste
     // Above: refused, naming subdomain L.
     let dt_above = 1.01 * l / m as f64;
     assert!(dt_above < s);
-    let prep = run::prepare(scene(&text(dt_above, m, 1e-4))).unwrap_or_else(|e| panic!("{}", e.1));
+    let prep = run::prepare(scene(&text(dt_above, m, 1e-4)), &Exec::Current)
+        .unwrap_or_else(|e| panic!("{}", e.1));
     let summary = run::run(
         prep,
         &RunOptions {
             no_files: true,
             ..Default::default()
         },
+        &Exec::Current,
     );
     println!(
         "m dt = 1.01 x L's bound: {:?}: {}",
@@ -82,10 +86,10 @@ fn coarse_step_above_the_stable_step_of_l_is_refused_and_just_below_runs_1e5_ste
     let steps = 100_000u64;
     let sc = scene(&text(dt, m, steps as f64 * m as f64 * dt));
     let part = partition(&sc, dt);
-    let mut gc = GravouilCombescure::new(dt, Some(m));
+    let gc_spec = GravouilCombescure::new(dt, Some(m));
     let (mut e0, mut e_max, mut e_last, mut w_if_last) = (0.0, 0.0f64, 0.0, 0.0);
     let t0 = std::time::Instant::now();
-    drive(&mut gc, &sc.model, &part, steps, |i, k, _| {
+    let gc = drive(&gc_spec, &sc.model, &part, steps, |i, k, _| {
         let parts = i.parts();
         // Real mechanical energy: kinetic + stored.
         let e: f64 = parts
@@ -119,7 +123,7 @@ fn coarse_step_above_the_stable_step_of_l_is_refused_and_just_below_runs_1e5_ste
     );
     assert!(jump < 1e-9);
     // The same scene through the run loop: its health check agrees.
-    let prep = run::prepare(scene(&text(dt, m, 2e4 * m as f64 * dt)))
+    let prep = run::prepare(scene(&text(dt, m, 2e4 * m as f64 * dt)), &Exec::Current)
         .unwrap_or_else(|e| panic!("{}", e.1));
     assert!(prep.problems.is_empty(), "{:?}", prep.problems);
     let summary = run::run(
@@ -128,6 +132,7 @@ fn coarse_step_above_the_stable_step_of_l_is_refused_and_just_below_runs_1e5_ste
             no_files: true,
             ..Default::default()
         },
+        &Exec::Current,
     );
     assert_eq!(summary.status, Status::Completed, "{}", summary.message);
 }

@@ -1,6 +1,6 @@
 //! The splitters: which facets go to S, the interface they produce, and their errors.
 
-use ldpm_engine::integrator::{Partition, SplitContext, SubdomainSplitter};
+use ldpm_engine::plan::{SplitContext, SplitPlan, SubdomainSplitter};
 use ldpm_engine::registry::Registry;
 use ldpm_engine::scenario::Scene;
 use ldpm_engine::sets::Selector;
@@ -54,12 +54,14 @@ fn chain() -> ldpm_engine::model::Model {
 const CTX: SplitContext = SplitContext { dt: 1e-6 };
 
 #[test]
-fn single_puts_everything_in_l() {
+fn single_is_one_level() {
     let m = chain();
     let p = Single {}.split(&m, &CTX).unwrap();
     let info = validate(&m, &p).unwrap();
-    assert!(info.s_facets.is_empty() && info.interface.is_empty());
-    assert_eq!(info.l_particles.len(), 11);
+    assert_eq!(info.len(), 1);
+    assert!(info[0].interface.is_empty());
+    assert_eq!(info[0].facets.len(), 10);
+    assert_eq!(info[0].particles.len(), 11);
 }
 
 #[test]
@@ -74,15 +76,15 @@ fn region_box_by_centroid_and_inverted() {
     };
     let info = validate(&m, &r.split(&m, &CTX).unwrap()).unwrap();
     // Facets 0..5 (centroids 0.05 … 0.45) are in S; particle 5 (x = 0.5) is the interface.
-    assert_eq!(info.s_facets.len(), 5);
-    assert_eq!(info.interface, vec![5]);
-    assert_eq!(info.s_particles, (0..=5).collect::<Vec<u32>>());
-    assert_eq!(info.l_particles, (5..=10).collect::<Vec<u32>>());
+    assert_eq!(info[0].facets.len(), 5);
+    assert_eq!(info[0].interface, vec![5]);
+    assert_eq!(info[0].particles, (0..=5).collect::<Vec<u32>>());
+    assert_eq!(info[1].particles, (5..=10).collect::<Vec<u32>>());
     let inv = Region { invert: true, ..r };
     let info = validate(&m, &inv.split(&m, &CTX).unwrap()).unwrap();
-    assert_eq!(info.s_facets.len(), 5);
-    assert_eq!(info.interface, vec![5]);
-    assert_eq!(info.s_particles, (5..=10).collect::<Vec<u32>>());
+    assert_eq!(info[0].facets.len(), 5);
+    assert_eq!(info[0].interface, vec![5]);
+    assert_eq!(info[0].particles, (5..=10).collect::<Vec<u32>>());
 }
 
 #[test]
@@ -93,8 +95,8 @@ fn region_ids_takes_facets_with_both_particles_selected() {
         invert: false,
     };
     let info = validate(&m, &r.split(&m, &CTX).unwrap()).unwrap();
-    assert_eq!(info.s_facets.len(), 2);
-    assert_eq!(info.interface, vec![2, 4]);
+    assert_eq!(info[0].facets.len(), 2);
+    assert_eq!(info[0].interface, vec![2, 4]);
     let bad = Region {
         shape: Selector::Ids(vec![99]),
         invert: false,
@@ -118,17 +120,16 @@ fn by_material_by_name_and_index() {
         indices: vec![0],
     };
     let info = validate(&m, &by_idx.split(&m, &CTX).unwrap()).unwrap();
-    assert_eq!(info.s_facets.len(), 5);
-    assert_eq!(info.interface, vec![5]);
+    assert_eq!(info[0].facets.len(), 5);
+    assert_eq!(info[0].interface, vec![5]);
     // Both materials are "Elastic": by name, every facet goes to S.
     let by_name = ByMaterial {
         materials: vec!["Elastic".into()],
         indices: vec![],
     };
     assert_eq!(
-        validate(&m, &by_name.split(&m, &CTX).unwrap())
-            .unwrap()
-            .s_facets
+        validate(&m, &by_name.split(&m, &CTX).unwrap()).unwrap()[0]
+            .facets
             .len(),
         10
     );
@@ -164,8 +165,8 @@ fn by_stable_step_threshold_and_suggested_ratio() {
     let info = validate(&m, &p).unwrap();
     // Particle 5 (at the material boundary) has the stiff step, so its soft facet 5–6 goes to
     // S too: the interface moves to particle 6.
-    assert_eq!(info.s_facets.len(), 6, "{info:?}");
-    assert_eq!(info.interface, vec![6]);
+    assert_eq!(info[0].facets.len(), 6, "{info:?}");
+    assert_eq!(info[0].interface, vec![6]);
     let c1 = (200e9f64 / 7800.0).sqrt();
     println!(
         "ByStableStep: S step {dt_s:.4e} s, L step {dt_l:.4e} s (bulk h/c: {:.4e}, {:.4e})",
@@ -177,26 +178,29 @@ fn by_stable_step_threshold_and_suggested_ratio() {
     // the Gershgorin row (2 + 1 + √2) k/M, so its step is 2/√(3 + √2) · h/c₂.
     let expect = 2.0 / (3.0 + 2f64.sqrt()).sqrt() * (1.0 / c1);
     assert!((dt_l - expect).abs() < 1e-9 * dt_l, "{dt_l} vs {expect}");
-    let ratio = s.suggested_ratio(&m, &SplitContext { dt: 1e-5 }).unwrap();
-    assert_eq!(ratio, (0.9 * dt_l / 1e-5).floor() as usize);
+    let plan = s.split(&m, &SplitContext { dt: 1e-5 }).unwrap();
+    assert_eq!(
+        plan.ratios,
+        vec![Some((0.9 * dt_l / 1e-5).floor() as usize)]
+    );
+    assert_eq!(plan.stable_steps, vec![dt_s, dt_l]);
     // Below every step: nothing in S.
     let none = ByStableStep {
         threshold: 1e-9,
         safety: 0.9,
     };
-    assert!(none.split(&m, &CTX).unwrap().in_s.iter().all(|&b| !b));
+    assert!(none
+        .split(&m, &CTX)
+        .unwrap()
+        .facet_level
+        .iter()
+        .all(|&l| l == 1));
 }
 
 #[test]
 fn validate_rejects_a_partition_of_the_wrong_length() {
     let m = chain();
-    let err = validate(
-        &m,
-        &Partition {
-            in_s: vec![true; 3],
-        },
-    )
-    .unwrap_err();
+    let err = validate(&m, &SplitPlan::two_levels(&[true; 3])).unwrap_err();
     assert!(
         err.contains("assigned 3 facets but the model has 10"),
         "{err}"

@@ -2,8 +2,11 @@
 //! and a direct time loop that records probes.
 #![allow(dead_code)]
 
-use ldpm_engine::integrator::{Integrator, Part, Partition, SplitContext};
+use ldpm_central_difference::CentralDifference;
+use ldpm_engine::exec::Exec;
+use ldpm_engine::integrator::{IntegratorSpec, Part, Stepper};
 use ldpm_engine::model::Model;
+use ldpm_engine::plan::{SplitContext, SplitPlan};
 use ldpm_engine::registry::Registry;
 use ldpm_engine::scenario::Scene;
 use ldpm_gravouil_combescure::GravouilCombescure;
@@ -76,21 +79,41 @@ pub fn scenario_file(name: &str) -> Scene {
     Scene::load(&path, &registry()).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The partition of the scene's splitter (all facets in L without one) at fine step `dt`, as
-/// `ldpm run` forms it: closed over tets ([`Partition::close_over_tets`]).
-pub fn partition(scene: &Scene, dt: f64) -> Partition {
+/// The plan of the scene's splitter (one level without one) at fine step `dt`, as `ldpm run`
+/// forms it: closed over tets ([`SplitPlan::close_over_tets`]).
+pub fn partition(scene: &Scene, dt: f64) -> SplitPlan {
     let mut p = splitter_partition(scene, dt);
     p.close_over_tets(&scene.model);
     p
 }
 
-/// The partition exactly as the scene's splitter returns it (not closed over tets).
-pub fn splitter_partition(scene: &Scene, dt: f64) -> Partition {
+/// The plan exactly as the scene's splitter returns it (not closed over tets).
+pub fn splitter_partition(scene: &Scene, dt: f64) -> SplitPlan {
     match &scene.file.splitter {
         Some(s) => s.value.split(&scene.model, &SplitContext { dt }).unwrap(),
-        None => Partition {
-            in_s: vec![false; scene.model.facets.len()],
-        },
+        None => SplitPlan::single(&scene.model),
+    }
+}
+
+/// An integrator spec these tests build steppers of, with the stepper's concrete type.
+pub trait Build {
+    /// The running integrator.
+    type Stepper: Stepper;
+    /// Build it on `model` and `plan`.
+    fn make(&self, model: &Model, plan: &SplitPlan) -> Self::Stepper;
+}
+
+impl Build for GravouilCombescure {
+    type Stepper = ldpm_gravouil_combescure::GravouilCombescureStepper;
+    fn make(&self, model: &Model, plan: &SplitPlan) -> Self::Stepper {
+        self.stepper(model, plan).unwrap()
+    }
+}
+
+impl Build for CentralDifference {
+    type Stepper = Box<dyn Stepper>;
+    fn make(&self, model: &Model, plan: &SplitPlan) -> Self::Stepper {
+        self.build(model, plan, &Exec::Current).unwrap()
     }
 }
 
@@ -145,22 +168,23 @@ pub fn balance(parts: &[Part<'_>]) -> (f64, f64, f64) {
     (e, w_ext, w_if)
 }
 
-/// Set up `integ` on the model and partition and take `steps` macro steps, calling
-/// `each(integrator, step, t)` after every one (and once at step 0).
-pub fn drive<I: Integrator>(
-    integ: &mut I,
+/// Build a stepper of `spec` on the model and plan and take `steps` macro steps, calling
+/// `each(stepper, step, t)` after every one (and once at step 0); returns the stepper.
+pub fn drive<B: Build>(
+    spec: &B,
     model: &Model,
-    partition: &Partition,
+    plan: &SplitPlan,
     steps: u64,
-    mut each: impl FnMut(&I, u64, f64),
-) {
-    integ.setup(model, partition).unwrap();
-    each(integ, 0, 0.0);
+    mut each: impl FnMut(&B::Stepper, u64, f64),
+) -> B::Stepper {
+    let mut integ = spec.make(model, plan);
+    each(&integ, 0, 0.0);
     let h = integ.macro_step();
     for k in 0..steps {
         integ.advance(k as f64 * h);
-        each(integ, k + 1, (k + 1) as f64 * h);
+        each(&integ, k + 1, (k + 1) as f64 * h);
     }
+    integ
 }
 
 /// Largest |a − b| over the largest |b|.
