@@ -18,6 +18,7 @@
 //! - [`run`]: the time loop, health checks, outputs and run summary.
 //! - [`output`]: CSV history, VTU/PVD snapshots, JSON summary.
 //! - [`registry`]: plugins by name.
+//! - [`params`]: [`plugin_params!`], one declaration for a plugin's parameters, defaults and docs.
 
 // Index loops are the clearest form of the numerical kernels, and `!(x > 0.0)` is how a range
 // check rejects NaN as well.
@@ -33,6 +34,7 @@ pub mod material_check;
 pub mod mesh;
 pub mod model;
 pub mod output;
+pub mod params;
 pub mod registry;
 pub mod run;
 pub mod scenario;
