@@ -1,66 +1,34 @@
 //! An example of a researcher's own plugin crate.
 //!
 //! It defines the material "BilinearSpring" — elastic facets that are stiffer in compression than
-//! in tension — and registers it with one macro line. A program that links this crate (and
+//! in tension — in this one file: the parameters are declared once with
+//! [`ldpm_engine::plugin_params!`] (struct, defaults, the table `ldpm list` prints), the law is a
+//! [`Material`] impl, and one macro line registers it. A program that links this crate (and
 //! references it, e.g. `use ldpm_plugin_example as _;`) can use `BilinearSpring(...)` in a scene.
 
 use ldpm_engine::material::{ElasticModuli, FacetPoint, Material};
-use ldpm_engine::registry::{ParamDoc, Plugin};
-use serde::Deserialize;
 
-/// Facets with normal modulus `e_tension` for ε_N > 0 and `e_compression` for ε_N ≤ 0;
-/// tangential modulus α times the normal one in tension.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BilinearSpring {
-    /// Normal modulus in tension [Pa].
-    pub e_tension: f64,
-    /// Normal modulus in compression [Pa].
-    pub e_compression: f64,
-    /// Tangential ratio α [-]; default 0.25.
-    #[serde(default = "quarter")]
-    pub alpha: f64,
-    /// Mass density [kg/m³]; default 2400.
-    #[serde(default = "rho")]
-    pub density: f64,
-}
-fn quarter() -> f64 {
-    0.25
-}
-fn rho() -> f64 {
-    2400.0
+ldpm_engine::plugin_params! {
+    /// Facets with normal modulus `e_tension` for ε_N > 0 and `e_compression` for ε_N ≤ 0;
+    /// tangential modulus α times the normal one in tension.
+    #[summary = "example plugin: elastic facets stiffer in compression than in tension"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct BilinearSpring {
+        /// normal modulus for eps_N > 0
+        pub e_tension: f64, unit "Pa";
+        /// normal modulus for eps_N <= 0
+        pub e_compression: f64, unit "Pa";
+        /// tangential/normal ratio (tension modulus)
+        pub alpha: f64 = 0.25, unit "-";
+        /// mass density
+        pub density: f64 = 2400.0, unit "kg/m^3";
+    }
 }
 
-impl Plugin for BilinearSpring {
-    const SUMMARY: &'static str =
-        "example plugin: elastic facets stiffer in compression than in tension";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc {
-            name: "e_tension",
-            unit: "Pa",
-            default: "required",
-            doc: "normal modulus for eps_N > 0",
-        },
-        ParamDoc {
-            name: "e_compression",
-            unit: "Pa",
-            default: "required",
-            doc: "normal modulus for eps_N <= 0",
-        },
-        ParamDoc {
-            name: "alpha",
-            unit: "-",
-            default: "0.25",
-            doc: "tangential/normal ratio (tension modulus)",
-        },
-        ParamDoc {
-            name: "density",
-            unit: "kg/m^3",
-            default: "2400",
-            doc: "mass density",
-        },
-    ];
-    fn validate(&self) -> Result<(), String> {
+impl BilinearSpring {
+    /// Both moduli positive.
+    fn check(&self) -> Result<(), String> {
         if self.e_tension <= 0.0 || self.e_compression <= 0.0 {
             return Err("e_tension and e_compression must be > 0 Pa".into());
         }

@@ -54,8 +54,6 @@
 //! non-negative); rate effects are not included.
 
 use ldpm_engine::material::{ElasticModuli, FacetPoint, Material};
-use ldpm_engine::registry::{ParamDoc, Plugin};
-use serde::Deserialize;
 use std::f64::consts::FRAC_PI_2;
 
 /// Long-facet threshold χ: facets with ℓ ≥ χ l_t get the strength reduction σ_t √(χ l_t/ℓ).
@@ -81,158 +79,50 @@ pub mod hist {
     pub const LEN: usize = 7;
 }
 
-/// Parameters of the LDPM fracture law; defaults are the concrete set of DESIGN §5.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct DamageLattice {
-    /// Normal modulus E0 [Pa]; default 60.273e9.
-    #[serde(default = "d_e0")]
-    pub e0: f64,
-    /// Tangential/normal stiffness ratio α [-]; default 0.25.
-    #[serde(default = "d_alpha")]
-    pub alpha: f64,
-    /// Tensile strength σ_t [Pa]; default 3.44e6.
-    #[serde(default = "d_sigma_t")]
-    pub sigma_t: f64,
-    /// Shear/tensile strength ratio r_st = σ_s/σ_t [-]; default 2.6.
-    #[serde(default = "d_r_st")]
-    pub r_st: f64,
-    /// Softening exponent n_t [-]; default 0.4.
-    #[serde(default = "d_n_t")]
-    pub n_t: f64,
-    /// Tensile characteristic length l_t = 2E0 G_t/σ_t² [m]; default 0.12.
-    #[serde(default = "d_l_t")]
-    pub l_t: f64,
-    /// Shear softening modulus ratio r_s = H_s/E0 [-]; default 0.
-    #[serde(default)]
-    pub r_s: f64,
-    /// Compressive yielding stress σ_c0 [Pa]; default 150e6.
-    #[serde(default = "d_sigma_c0")]
-    pub sigma_c0: f64,
-    /// Initial hardening modulus ratio H_c0/E0 [-]; default 0.4.
-    #[serde(default = "d_h_c0")]
-    pub h_c0: f64,
-    /// Transitional strain ratio κ_c0 = ε_c1/ε_c0 [-]; default 2.
-    #[serde(default = "d_kappa_c0")]
-    pub kappa_c0: f64,
-    /// Deviatoric strain threshold ratio κ_c1 [-]; default 1.
-    #[serde(default = "d_kappa_c1")]
-    pub kappa_c1: f64,
-    /// Deviatoric damage parameter κ_c2 [-]; default 5.
-    #[serde(default = "d_kappa_c2")]
-    pub kappa_c2: f64,
-    /// Final hardening modulus ratio κ_c3 = H_c1/E0 [-]; default 0.1.
-    #[serde(default = "d_kappa_c3")]
-    pub kappa_c3: f64,
-    /// Volumetric–deviatoric coupling β in ε_eq = ε_V + β ε_D [-]; default 0.
-    #[serde(default)]
-    pub beta: f64,
-    /// Initial internal friction coefficient μ0 [-]; default 0.4.
-    #[serde(default = "d_mu0")]
-    pub mu0: f64,
-    /// Asymptotic internal friction coefficient μ∞ [-]; default 0.
-    #[serde(default)]
-    pub mu_inf: f64,
-    /// Transitional normal stress σ_N0 of the friction law [Pa]; default 600e6.
-    #[serde(default = "d_sigma_n0")]
-    pub sigma_n0: f64,
-    /// Mass density ρ [kg/m³]; default 2338.
-    #[serde(default = "d_density")]
-    pub density: f64,
-}
-
-fn d_e0() -> f64 {
-    60.273e9
-}
-fn d_alpha() -> f64 {
-    0.25
-}
-fn d_sigma_t() -> f64 {
-    3.44e6
-}
-fn d_r_st() -> f64 {
-    2.6
-}
-fn d_n_t() -> f64 {
-    0.4
-}
-fn d_l_t() -> f64 {
-    0.12
-}
-fn d_sigma_c0() -> f64 {
-    150e6
-}
-fn d_h_c0() -> f64 {
-    0.4
-}
-fn d_kappa_c0() -> f64 {
-    2.0
-}
-fn d_kappa_c1() -> f64 {
-    1.0
-}
-fn d_kappa_c2() -> f64 {
-    5.0
-}
-fn d_kappa_c3() -> f64 {
-    0.1
-}
-fn d_mu0() -> f64 {
-    0.4
-}
-fn d_sigma_n0() -> f64 {
-    600e6
-}
-fn d_density() -> f64 {
-    2338.0
-}
-
-impl Default for DamageLattice {
-    fn default() -> Self {
-        DamageLattice {
-            e0: d_e0(),
-            alpha: d_alpha(),
-            sigma_t: d_sigma_t(),
-            r_st: d_r_st(),
-            n_t: d_n_t(),
-            l_t: d_l_t(),
-            r_s: 0.0,
-            sigma_c0: d_sigma_c0(),
-            h_c0: d_h_c0(),
-            kappa_c0: d_kappa_c0(),
-            kappa_c1: d_kappa_c1(),
-            kappa_c2: d_kappa_c2(),
-            kappa_c3: d_kappa_c3(),
-            beta: 0.0,
-            mu0: d_mu0(),
-            mu_inf: 0.0,
-            sigma_n0: d_sigma_n0(),
-            density: d_density(),
-        }
+ldpm_engine::plugin_params! {
+    /// Parameters of the LDPM fracture law; defaults are the concrete set of DESIGN §5.
+    #[summary = "LDPM fracture law (Cusatis et al. 2011): tension-shear softening regularised by l_t, pore collapse, friction"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct DamageLattice {
+        /// normal modulus E0 (E_N = E0)
+        pub e0: f64 = 60.273e9, unit "Pa";
+        /// tangential/normal stiffness ratio alpha (E_T = alpha E0)
+        pub alpha: f64 = 0.25, unit "-";
+        /// meso-scale tensile strength sigma_t
+        pub sigma_t: f64 = 3.44e6, unit "Pa";
+        /// shear/tensile strength ratio sigma_s/sigma_t
+        pub r_st: f64 = 2.6, unit "-";
+        /// softening exponent n_t of H0(omega)
+        pub n_t: f64 = 0.4, unit "-";
+        /// tensile characteristic length l_t = 2 E0 G_t / sigma_t^2
+        pub l_t: f64 = 0.12, unit "m";
+        /// shear softening modulus ratio H_s/E0
+        pub r_s: f64 = 0.0, unit "-";
+        /// compressive yielding stress sigma_c0
+        pub sigma_c0: f64 = 150e6, unit "Pa";
+        /// initial compressive hardening modulus ratio H_c0/E0
+        pub h_c0: f64 = 0.4, unit "-";
+        /// transitional strain ratio eps_c1/eps_c0
+        pub kappa_c0: f64 = 2.0, unit "-";
+        /// deviatoric strain threshold ratio of H_c(r_DV)
+        pub kappa_c1: f64 = 1.0, unit "-";
+        /// deviatoric damage parameter of H_c(r_DV)
+        pub kappa_c2: f64 = 5.0, unit "-";
+        /// final compressive hardening modulus ratio H_c1/E0
+        pub kappa_c3: f64 = 0.1, unit "-";
+        /// volumetric-deviatoric coupling in eps_eq = eps_V + beta eps_D
+        pub beta: f64 = 0.0, unit "-";
+        /// initial internal friction coefficient mu0
+        pub mu0: f64 = 0.4, unit "-";
+        /// asymptotic internal friction coefficient mu_inf
+        pub mu_inf: f64 = 0.0, unit "-";
+        /// transitional normal stress sigma_N0 of the friction law
+        pub sigma_n0: f64 = 600e6, unit "Pa";
+        /// mass density of the particles
+        pub density: f64 = 2338.0, unit "kg/m^3";
     }
 }
-
-#[rustfmt::skip]
-const PARAMS: &[ParamDoc] = &[
-    ParamDoc { name: "e0", unit: "Pa", default: "60.273e9", doc: "normal modulus E0 (E_N = E0)" },
-    ParamDoc { name: "alpha", unit: "-", default: "0.25", doc: "tangential/normal stiffness ratio alpha (E_T = alpha E0)" },
-    ParamDoc { name: "sigma_t", unit: "Pa", default: "3.44e6", doc: "meso-scale tensile strength sigma_t" },
-    ParamDoc { name: "r_st", unit: "-", default: "2.6", doc: "shear/tensile strength ratio sigma_s/sigma_t" },
-    ParamDoc { name: "n_t", unit: "-", default: "0.4", doc: "softening exponent n_t of H0(omega)" },
-    ParamDoc { name: "l_t", unit: "m", default: "0.12", doc: "tensile characteristic length l_t = 2 E0 G_t / sigma_t^2" },
-    ParamDoc { name: "r_s", unit: "-", default: "0", doc: "shear softening modulus ratio H_s/E0" },
-    ParamDoc { name: "sigma_c0", unit: "Pa", default: "150e6", doc: "compressive yielding stress sigma_c0" },
-    ParamDoc { name: "h_c0", unit: "-", default: "0.4", doc: "initial compressive hardening modulus ratio H_c0/E0" },
-    ParamDoc { name: "kappa_c0", unit: "-", default: "2", doc: "transitional strain ratio eps_c1/eps_c0" },
-    ParamDoc { name: "kappa_c1", unit: "-", default: "1", doc: "deviatoric strain threshold ratio of H_c(r_DV)" },
-    ParamDoc { name: "kappa_c2", unit: "-", default: "5", doc: "deviatoric damage parameter of H_c(r_DV)" },
-    ParamDoc { name: "kappa_c3", unit: "-", default: "0.1", doc: "final compressive hardening modulus ratio H_c1/E0" },
-    ParamDoc { name: "beta", unit: "-", default: "0", doc: "volumetric-deviatoric coupling in eps_eq = eps_V + beta eps_D" },
-    ParamDoc { name: "mu0", unit: "-", default: "0.4", doc: "initial internal friction coefficient mu0" },
-    ParamDoc { name: "mu_inf", unit: "-", default: "0", doc: "asymptotic internal friction coefficient mu_inf" },
-    ParamDoc { name: "sigma_n0", unit: "Pa", default: "600e6", doc: "transitional normal stress sigma_N0 of the friction law" },
-    ParamDoc { name: "density", unit: "kg/m^3", default: "2338", doc: "mass density of the particles" },
-];
 
 fn positive(name: &str, unit: &str, v: f64) -> Result<(), String> {
     if v > 0.0 && v.is_finite() {
@@ -249,11 +139,9 @@ fn non_negative(name: &str, unit: &str, v: f64) -> Result<(), String> {
     }
 }
 
-impl Plugin for DamageLattice {
-    const SUMMARY: &'static str =
-        "LDPM fracture law (Cusatis et al. 2011): tension-shear softening regularised by l_t, pore collapse, friction";
-    const PARAMS: &'static [ParamDoc] = PARAMS;
-    fn validate(&self) -> Result<(), String> {
+impl DamageLattice {
+    /// Physical ranges of every parameter; the message names the field and its unit.
+    fn check(&self) -> Result<(), String> {
         positive("e0", "Pa", self.e0)?;
         positive("alpha", "(-)", self.alpha)?;
         positive("sigma_t", "Pa", self.sigma_t)?;

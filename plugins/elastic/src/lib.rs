@@ -5,54 +5,25 @@
 //! E = E0 (2 + 3α)/(4 + α), ν = (1 − α)/(4 + α). No history is stored.
 
 use ldpm_engine::material::{ElasticModuli, FacetPoint, Material};
-use ldpm_engine::registry::{ParamDoc, Plugin};
-use serde::Deserialize;
 
-/// Linear elastic facet law.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Elastic {
-    /// Normal modulus E0 [Pa].
-    pub e0: f64,
-    /// Tangential-to-normal stiffness ratio α [-]; default 0.25.
-    #[serde(default = "default_alpha")]
-    pub alpha: f64,
-    /// Mass density ρ [kg/m³]; default 2400.
-    #[serde(default = "default_density")]
-    pub density: f64,
+ldpm_engine::plugin_params! {
+    /// Linear elastic facet law.
+    #[summary = "linear elastic facets: sigma_N = E0 eps_N, sigma_T = alpha E0 eps_T"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct Elastic {
+        /// normal modulus E0
+        pub e0: f64, unit "Pa";
+        /// tangential/normal stiffness ratio alpha (E_T = alpha E0)
+        pub alpha: f64 = 0.25, unit "-";
+        /// mass density of the particles
+        pub density: f64 = 2400.0, unit "kg/m^3";
+    }
 }
 
-fn default_alpha() -> f64 {
-    0.25
-}
-fn default_density() -> f64 {
-    2400.0
-}
-
-impl Plugin for Elastic {
-    const SUMMARY: &'static str =
-        "linear elastic facets: sigma_N = E0 eps_N, sigma_T = alpha E0 eps_T";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc {
-            name: "e0",
-            unit: "Pa",
-            default: "required",
-            doc: "normal modulus E0",
-        },
-        ParamDoc {
-            name: "alpha",
-            unit: "-",
-            default: "0.25",
-            doc: "tangential/normal stiffness ratio",
-        },
-        ParamDoc {
-            name: "density",
-            unit: "kg/m^3",
-            default: "2400",
-            doc: "mass density of the particles",
-        },
-    ];
-    fn validate(&self) -> Result<(), String> {
+impl Elastic {
+    /// Physical ranges: E0 > 0, α ≥ 0, ρ > 0, all finite.
+    fn check(&self) -> Result<(), String> {
         if !(self.e0 > 0.0 && self.e0.is_finite()) {
             return Err(format!(
                 "e0 must be a positive modulus in Pa, got {}",

@@ -20,7 +20,6 @@ pub mod stats;
 pub mod tessellate;
 
 use ldpm_engine::mesh::{MeshContext, MeshData, MeshSource};
-use ldpm_engine::registry::{ParamDoc, Plugin};
 use serde::Deserialize;
 use std::path::PathBuf;
 
@@ -38,60 +37,38 @@ pub const DOGBONE_EXAMPLE: &str = "Ldpm(
     seed: 1,
 )";
 
-/// Mesh source "Ldpm": an LDPM specimen generated from a sieve curve.
-///
-/// `Ldpm(shape: DogBone(width: 0.05, thickness: 0.05), d_min: 0.004, d_max: 0.008,
-/// zones: [Zone(region: Slab(axis: Y, min: 0.03, max: 0.045), d_min: 0.002, d_max: 0.004,
-/// transition: 0.008)])`
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct LdpmMesh {
-    /// Specimen shape: `Box(size: (x, y, z))`, `Cylinder(radius, height)` or
-    /// `DogBone(width, thickness)` [m].
-    pub shape: ShapeSpec,
-    /// Smallest simulated particle diameter [m]; default 0.006.
-    #[serde(default = "default_dmin")]
-    pub d_min: f64,
-    /// Largest particle diameter [m]; default 0.012.
-    #[serde(default = "default_dmax")]
-    pub d_max: f64,
-    /// Fuller exponent n_F [-]; default 0.5.
-    #[serde(default = "generate::default_nf")]
-    pub n_f: f64,
-    /// Aggregate volume fraction of the concrete, all sizes [-]; default 0.7.
-    #[serde(default = "default_vf")]
-    pub volume_fraction: f64,
-    /// RNG seed (ChaCha8); default 1.
-    #[serde(default = "default_seed")]
-    pub seed: u64,
-    /// Refinement zones with their own sieve curves; default none.
-    #[serde(default)]
-    pub zones: Vec<Zone>,
-    /// Surface node spacing as a multiple of the local d_min [-]; default 1.
-    #[serde(default = "default_one")]
-    pub surface_spacing: f64,
-    /// Random positions tried per particle before giving up; default 100000.
-    #[serde(default = "default_trials")]
-    pub max_trials: u32,
-}
-
-fn default_dmin() -> f64 {
-    0.006
-}
-fn default_dmax() -> f64 {
-    0.012
-}
-fn default_vf() -> f64 {
-    0.7
-}
-fn default_seed() -> u64 {
-    1
-}
-fn default_one() -> f64 {
-    1.0
-}
-fn default_trials() -> u32 {
-    100_000
+ldpm_engine::plugin_params! {
+    /// Mesh source "Ldpm": an LDPM specimen generated from a sieve curve.
+    ///
+    /// `Ldpm(shape: DogBone(width: 0.05, thickness: 0.05), d_min: 0.004, d_max: 0.008,
+    /// zones: [Zone(region: Slab(axis: Y, min: 0.03, max: 0.045), d_min: 0.002, d_max: 0.004,
+    /// transition: 0.008)])`
+    #[summary = "LDPM specimen: Fuller sieve-curve particles, surface nodes, exact Delaunay, LDPM tessellation"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct LdpmMesh {
+        /// Box(size: (x, y, z), origin), Cylinder(radius, height, origin, axis: Z),
+        /// DogBone(width, thickness, height: 1.5 width, origin)
+        pub shape: ShapeSpec, unit "m";
+        /// smallest simulated particle diameter
+        pub d_min: f64 = 0.006, unit "m";
+        /// largest particle diameter
+        pub d_max: f64 = 0.012, unit "m";
+        /// Fuller exponent of the sieve curve
+        pub n_f: f64 = 0.5, unit "-";
+        /// aggregate volume fraction of the concrete (all sizes); the simulated part is
+        /// v_a (1 - (d_min/d_max)^n_f)
+        pub volume_fraction: f64 = 0.7, unit "-";
+        /// seed of the ChaCha8 random number generator
+        pub seed: u64 = 1, unit "-";
+        /// refinement zones: Zone(region: Box(min, max) | Slab(axis, min, max) |
+        /// Sphere(centre, radius), d_min, d_max, n_f: 0.5, transition: 0)
+        pub zones: Vec<Zone> = [], unit "m";
+        /// surface node spacing as a multiple of the local d_min
+        pub surface_spacing: f64 = 1.0, unit "-";
+        /// random positions tried per particle before giving up
+        pub max_trials: u32 = 100000, unit "-";
+    }
 }
 
 impl LdpmMesh {
@@ -115,43 +92,9 @@ impl LdpmMesh {
         let prism = self.shape.prism();
         generate::generate(&prism, &self.gen_params())
     }
-}
 
-impl Plugin for LdpmMesh {
-    const SUMMARY: &'static str =
-        "LDPM specimen: Fuller sieve-curve particles, surface nodes, exact Delaunay, LDPM tessellation";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc {
-            name: "shape",
-            unit: "m",
-            default: "required",
-            doc: "Box(size: (x, y, z), origin), Cylinder(radius, height, origin, axis: Z), DogBone(width, thickness, height: 1.5 width, origin)",
-        },
-        ParamDoc { name: "d_min", unit: "m", default: "0.006", doc: "smallest simulated particle diameter" },
-        ParamDoc { name: "d_max", unit: "m", default: "0.012", doc: "largest particle diameter" },
-        ParamDoc { name: "n_f", unit: "-", default: "0.5", doc: "Fuller exponent of the sieve curve" },
-        ParamDoc {
-            name: "volume_fraction",
-            unit: "-",
-            default: "0.7",
-            doc: "aggregate volume fraction of the concrete (all sizes); the simulated part is v_a (1 - (d_min/d_max)^n_f)",
-        },
-        ParamDoc { name: "seed", unit: "-", default: "1", doc: "seed of the ChaCha8 random number generator" },
-        ParamDoc {
-            name: "zones",
-            unit: "m",
-            default: "[]",
-            doc: "refinement zones: Zone(region: Box(min, max) | Slab(axis, min, max) | Sphere(centre, radius), d_min, d_max, n_f: 0.5, transition: 0)",
-        },
-        ParamDoc {
-            name: "surface_spacing",
-            unit: "-",
-            default: "1",
-            doc: "surface node spacing as a multiple of the local d_min",
-        },
-        ParamDoc { name: "max_trials", unit: "-", default: "100000", doc: "random positions tried per particle" },
-    ];
-    fn validate(&self) -> Result<(), String> {
+    /// The shape, the sieve curves and the generator settings are in range.
+    fn check(&self) -> Result<(), String> {
         self.shape.validate()?;
         self.gen_params().sieve.validate("Ldpm")?;
         if !(self.volume_fraction > 0.0 && self.volume_fraction < 1.0) {
@@ -203,34 +146,27 @@ pub enum ImportMode {
     Retessellate,
 }
 
-/// Mesh source "ChronoImport": a mesh made by the LDPM preprocessor (Chrono Workbench).
-///
-/// `ChronoImport(dir: "meshes/cube50", prefix: "LDPMgeo000", mode: Facets)`
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct ChronoImport {
-    /// Folder of the `.dat` files, relative to the scene's folder.
-    pub dir: PathBuf,
-    /// File prefix; default "LDPMgeo000".
-    #[serde(default = "default_prefix")]
-    pub prefix: String,
-    /// `Facets` (default) or `Retessellate`.
-    #[serde(default)]
-    pub mode: ImportMode,
-    /// Length unit of the files [m]; default 1e-3 (mm).
-    #[serde(default = "default_scale")]
-    pub length_scale: f64,
-    /// d_min for the fictitious surface-node diameter 1.1 d_min [m]; default: `minPar` of the
-    /// folder's `.cwPar` file, else the smallest particle.
-    #[serde(default)]
-    pub d_min: Option<f64>,
-}
-
-fn default_prefix() -> String {
-    "LDPMgeo000".into()
-}
-fn default_scale() -> f64 {
-    1e-3
+ldpm_engine::plugin_params! {
+    /// Mesh source "ChronoImport": a mesh made by the LDPM preprocessor (Chrono Workbench).
+    ///
+    /// `ChronoImport(dir: "meshes/cube50", prefix: "LDPMgeo000", mode: Facets)`
+    #[summary = "import a mesh of the LDPM preprocessor (Chrono Workbench .dat files, mm)"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct ChronoImport {
+        /// folder of the .dat files, relative to the scene's folder
+        pub dir: PathBuf, unit "-";
+        /// file prefix: <prefix>-data-nodes.dat etc.
+        pub prefix: String = "LDPMgeo000", unit "-";
+        /// Facets: the preprocessor's facets; Retessellate: our tessellation of its particles
+        /// and tets
+        pub mode: ImportMode = Facets, unit "-";
+        /// length unit of the files (1e-3: mm)
+        pub length_scale: f64 = 1e-3, unit "m";
+        /// d_min for the fictitious surface-node diameter 1.1 d_min (Retessellate)
+        pub d_min: Option<f64>, unit "m",
+            optional "minPar of the folder's .cwPar file, else the smallest particle";
+    }
 }
 
 impl ChronoImport {
@@ -243,29 +179,9 @@ impl ChronoImport {
             ImportMode::Retessellate => m.retessellated(m.d_min(self.d_min)),
         })
     }
-}
 
-impl Plugin for ChronoImport {
-    const SUMMARY: &'static str =
-        "import a mesh of the LDPM preprocessor (Chrono Workbench .dat files, mm)";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc { name: "dir", unit: "-", default: "required", doc: "folder of the .dat files, relative to the scene" },
-        ParamDoc { name: "prefix", unit: "-", default: "LDPMgeo000", doc: "file prefix: <prefix>-data-nodes.dat etc." },
-        ParamDoc {
-            name: "mode",
-            unit: "-",
-            default: "Facets",
-            doc: "Facets: the preprocessor's facets; Retessellate: our tessellation of its particles and tets",
-        },
-        ParamDoc { name: "length_scale", unit: "m", default: "1e-3", doc: "length unit of the files" },
-        ParamDoc {
-            name: "d_min",
-            unit: "m",
-            default: "minPar of the .cwPar file",
-            doc: "d_min for the fictitious surface-node diameter 1.1 d_min (Retessellate)",
-        },
-    ];
-    fn validate(&self) -> Result<(), String> {
+    /// A positive length scale and, when given, a positive d_min.
+    fn check(&self) -> Result<(), String> {
         if !(self.length_scale > 0.0 && self.length_scale.is_finite()) {
             return Err(format!(
                 "length_scale must be a positive length in m, got {}",

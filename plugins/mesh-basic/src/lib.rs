@@ -14,60 +14,28 @@ pub mod format;
 
 use glam::DVec3;
 use ldpm_engine::mesh::{DofKind, MeshContext, MeshData, MeshSource, NO_TET};
-use ldpm_engine::registry::{ParamDoc, Plugin};
-use serde::Deserialize;
 use std::path::PathBuf;
 
-/// A 1D chain of particles (a bar) along x from the origin.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Chain {
-    /// Number of particles (≥ 2).
-    pub n: usize,
-    /// Bar length [m].
-    pub length: f64,
-    /// Cross-section area [m²]; default 1e-4.
-    #[serde(default = "default_area")]
-    pub area: f64,
-    /// Carry rotational DOFs; default false (translations only).
-    #[serde(default)]
-    pub rotations: bool,
+ldpm_engine::plugin_params! {
+    /// A 1D chain of particles (a bar) along x from the origin.
+    #[summary = "1D chain of particles along x (a bar), facets between neighbours"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct Chain {
+        /// number of particles (>= 2)
+        pub n: usize, unit "-";
+        /// bar length
+        pub length: f64, unit "m";
+        /// cross-section area
+        pub area: f64 = 1e-4, unit "m^2";
+        /// carry rotational DOFs (else translations only)
+        pub rotations: bool = false, unit "-";
+    }
 }
 
-fn default_area() -> f64 {
-    1e-4
-}
-
-impl Plugin for Chain {
-    const SUMMARY: &'static str =
-        "1D chain of particles along x (a bar), facets between neighbours";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc {
-            name: "n",
-            unit: "-",
-            default: "required",
-            doc: "number of particles (>= 2)",
-        },
-        ParamDoc {
-            name: "length",
-            unit: "m",
-            default: "required",
-            doc: "bar length",
-        },
-        ParamDoc {
-            name: "area",
-            unit: "m^2",
-            default: "1e-4",
-            doc: "cross-section area",
-        },
-        ParamDoc {
-            name: "rotations",
-            unit: "-",
-            default: "false",
-            doc: "carry rotational DOFs",
-        },
-    ];
-    fn validate(&self) -> Result<(), String> {
+impl Chain {
+    /// At least two particles, positive length and area.
+    fn check(&self) -> Result<(), String> {
         if self.n < 2 {
             return Err(format!("n must be >= 2 particles, got {}", self.n));
         }
@@ -114,55 +82,26 @@ impl MeshSource for Chain {
     }
 }
 
-/// Particles on a regular grid with facets to face neighbours.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CubicLattice {
-    /// Particles per axis (each ≥ 2).
-    pub n: [usize; 3],
-    /// Grid spacing [m].
-    pub spacing: f64,
-    /// Lower corner of the block [m]; default the origin.
-    #[serde(default)]
-    pub origin: [f64; 3],
-    /// Carry rotational DOFs; default true.
-    #[serde(default = "yes")]
-    pub rotations: bool,
+ldpm_engine::plugin_params! {
+    /// Particles on a regular grid with facets to face neighbours.
+    #[summary = "particles on a regular grid, one facet to each face neighbour"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct CubicLattice {
+        /// particles per axis (nx, ny, nz), each >= 2
+        pub n: [usize; 3], unit "-";
+        /// grid spacing
+        pub spacing: f64, unit "m";
+        /// lower corner of the block
+        pub origin: [f64; 3] = (0.0, 0.0, 0.0), unit "m";
+        /// carry rotational DOFs
+        pub rotations: bool = true, unit "-";
+    }
 }
 
-fn yes() -> bool {
-    true
-}
-
-impl Plugin for CubicLattice {
-    const SUMMARY: &'static str = "particles on a regular grid, one facet to each face neighbour";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc {
-            name: "n",
-            unit: "-",
-            default: "required",
-            doc: "particles per axis (nx, ny, nz), each >= 2",
-        },
-        ParamDoc {
-            name: "spacing",
-            unit: "m",
-            default: "required",
-            doc: "grid spacing",
-        },
-        ParamDoc {
-            name: "origin",
-            unit: "m",
-            default: "(0, 0, 0)",
-            doc: "lower corner of the block",
-        },
-        ParamDoc {
-            name: "rotations",
-            unit: "-",
-            default: "true",
-            doc: "carry rotational DOFs",
-        },
-    ];
-    fn validate(&self) -> Result<(), String> {
+impl CubicLattice {
+    /// At least two particles per axis and a positive spacing.
+    fn check(&self) -> Result<(), String> {
         if self.n.iter().any(|&k| k < 2) {
             return Err(format!(
                 "n must have at least 2 particles per axis, got {:?}",
@@ -239,22 +178,14 @@ impl MeshSource for CubicLattice {
     }
 }
 
-/// Read a mesh file in the ldpm mesh format ([`format`]).
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Import {
-    /// Path of the mesh file, relative to the scene file's folder.
-    pub file: PathBuf,
-}
-
-impl Plugin for Import {
-    const SUMMARY: &'static str = "read a mesh in the plain-text ldpm mesh format (SI units)";
-    const PARAMS: &'static [ParamDoc] = &[ParamDoc {
-        name: "file",
-        unit: "-",
-        default: "required",
-        doc: "mesh file path, relative to the scene file",
-    }];
+ldpm_engine::plugin_params! {
+    /// Read a mesh file in the ldpm mesh format ([`format`]).
+    #[summary = "read a mesh in the plain-text ldpm mesh format (SI units)"]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct Import {
+        /// mesh file path, relative to the scene file's folder
+        pub file: PathBuf, unit "-";
+    }
 }
 
 impl MeshSource for Import {

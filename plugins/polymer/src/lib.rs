@@ -64,8 +64,6 @@
 //! q_L1, …, q_Nn, q_Mn, q_Ln]`.
 
 use ldpm_engine::material::{ElasticModuli, FacetPoint, Material};
-use ldpm_engine::registry::{ParamDoc, Plugin};
-use serde::Deserialize;
 
 /// Long-facet threshold χ of the strength reduction.
 pub const CHI: f64 = 0.99;
@@ -94,127 +92,41 @@ pub mod hist {
     pub const Q: usize = 10;
 }
 
-/// Parameters of the thermoset facet law; defaults are a toughened epoxy adhesive.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Polymer {
-    /// Long-term (quasi-static) Young's modulus E [Pa]; default 3.0e9.
-    #[serde(default = "d_e")]
-    pub e: f64,
-    /// Poisson's ratio ν [-]; default 0.38.
-    #[serde(default = "d_nu")]
-    pub nu: f64,
-    /// Mass density ρ [kg/m³]; default 1200.
-    #[serde(default = "d_density")]
-    pub density: f64,
-    /// Prony weights g_i relative to the long-term moduli [-]; default [0.3, 0.2].
-    #[serde(default = "d_prony_g")]
-    pub prony_g: Vec<f64>,
-    /// Prony relaxation times τ_i [s]; default [1e-5, 1e-3].
-    #[serde(default = "d_prony_tau")]
-    pub prony_tau: Vec<f64>,
-    /// Tensile yield stress σ_y of the facet traction [Pa]; default 75e6.
-    #[serde(default = "d_sigma_y")]
-    pub sigma_y: f64,
-    /// Compressive/tensile yield ratio r_cy [-]; default 1.2.
-    #[serde(default = "d_r_cy")]
-    pub r_cy: f64,
-    /// Shear/tensile yield ratio r_sy [-]; default 0.6.
-    #[serde(default = "d_r_sy")]
-    pub r_sy: f64,
-    /// Pressure sensitivity μ_p of the yield stress, Y = σ_y − μ_p σ_m [-]; default 0.2.
-    #[serde(default = "d_mu_p")]
-    pub mu_p: f64,
-    /// Hardening modulus ratio h_p = H_p/E [-]; default 0.05.
-    #[serde(default = "d_h_p")]
-    pub h_p: f64,
-    /// Tensile strength σ_t (damage onset) [Pa]; default 70e6.
-    #[serde(default = "d_sigma_t")]
-    pub sigma_t: f64,
-    /// Shear/tensile strength ratio of the damage criterion r_st [-]; default 1.0.
-    #[serde(default = "d_r_st")]
-    pub r_st: f64,
-    /// Fracture energy G_F [J/m²]; default 1000.
-    #[serde(default = "d_g_f")]
-    pub g_f: f64,
-}
-
-fn d_e() -> f64 {
-    3.0e9
-}
-fn d_nu() -> f64 {
-    0.38
-}
-fn d_density() -> f64 {
-    1200.0
-}
-fn d_prony_g() -> Vec<f64> {
-    vec![0.3, 0.2]
-}
-fn d_prony_tau() -> Vec<f64> {
-    vec![1e-5, 1e-3]
-}
-fn d_sigma_y() -> f64 {
-    75e6
-}
-fn d_r_cy() -> f64 {
-    1.2
-}
-fn d_r_sy() -> f64 {
-    0.6
-}
-fn d_mu_p() -> f64 {
-    0.2
-}
-fn d_h_p() -> f64 {
-    0.05
-}
-fn d_sigma_t() -> f64 {
-    70e6
-}
-fn d_r_st() -> f64 {
-    1.0
-}
-fn d_g_f() -> f64 {
-    1000.0
-}
-
-impl Default for Polymer {
-    fn default() -> Self {
-        Polymer {
-            e: d_e(),
-            nu: d_nu(),
-            density: d_density(),
-            prony_g: d_prony_g(),
-            prony_tau: d_prony_tau(),
-            sigma_y: d_sigma_y(),
-            r_cy: d_r_cy(),
-            r_sy: d_r_sy(),
-            mu_p: d_mu_p(),
-            h_p: d_h_p(),
-            sigma_t: d_sigma_t(),
-            r_st: d_r_st(),
-            g_f: d_g_f(),
-        }
+ldpm_engine::plugin_params! {
+    /// Parameters of the thermoset facet law; defaults are a toughened epoxy adhesive.
+    #[summary = "glassy thermoset: volumetric-deviatoric split, Prony viscoelasticity, pressure-sensitive plasticity, tensile damage"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct Polymer {
+        /// long-term (quasi-static) Young's modulus E
+        pub e: f64 = 3.0e9, unit "Pa";
+        /// Poisson's ratio (0 ... 0.49); E_V = E/(1-2nu), E_D = E_T = E/(1+nu)
+        pub nu: f64 = 0.38, unit "-";
+        /// mass density of the particles
+        pub density: f64 = 1200.0, unit "kg/m^3";
+        /// Prony weights g_i relative to the long-term moduli (at most 4)
+        pub prony_g: Vec<f64> = [0.3, 0.2], unit "-";
+        /// Prony relaxation times tau_i (same length as prony_g)
+        pub prony_tau: Vec<f64> = [1e-5, 1e-3], unit "s";
+        /// tensile yield stress of the facet traction
+        pub sigma_y: f64 = 75e6, unit "Pa";
+        /// compressive/tensile yield ratio
+        pub r_cy: f64 = 1.2, unit "-";
+        /// shear/tensile yield ratio
+        pub r_sy: f64 = 0.6, unit "-";
+        /// pressure sensitivity of the yield stress, Y = sigma_y - mu_p sigma_m
+        /// (sigma_m = E_V eps_V)
+        pub mu_p: f64 = 0.2, unit "-";
+        /// plastic hardening modulus ratio H_p/E
+        pub h_p: f64 = 0.05, unit "-";
+        /// tensile strength (damage onset)
+        pub sigma_t: f64 = 70e6, unit "Pa";
+        /// shear/tensile strength ratio of the damage criterion
+        pub r_st: f64 = 1.0, unit "-";
+        /// fracture energy G_F (regularised by the facet length)
+        pub g_f: f64 = 1000.0, unit "J/m^2";
     }
 }
-
-#[rustfmt::skip]
-const PARAMS: &[ParamDoc] = &[
-    ParamDoc { name: "e", unit: "Pa", default: "3.0e9", doc: "long-term (quasi-static) Young's modulus E" },
-    ParamDoc { name: "nu", unit: "-", default: "0.38", doc: "Poisson's ratio (0 ... 0.49); E_V = E/(1-2nu), E_D = E_T = E/(1+nu)" },
-    ParamDoc { name: "density", unit: "kg/m^3", default: "1200", doc: "mass density of the particles" },
-    ParamDoc { name: "prony_g", unit: "-", default: "[0.3, 0.2]", doc: "Prony weights g_i relative to the long-term moduli (at most 4)" },
-    ParamDoc { name: "prony_tau", unit: "s", default: "[1e-5, 1e-3]", doc: "Prony relaxation times tau_i (same length as prony_g)" },
-    ParamDoc { name: "sigma_y", unit: "Pa", default: "75e6", doc: "tensile yield stress of the facet traction" },
-    ParamDoc { name: "r_cy", unit: "-", default: "1.2", doc: "compressive/tensile yield ratio" },
-    ParamDoc { name: "r_sy", unit: "-", default: "0.6", doc: "shear/tensile yield ratio" },
-    ParamDoc { name: "mu_p", unit: "-", default: "0.2", doc: "pressure sensitivity of the yield stress, Y = sigma_y - mu_p sigma_m (sigma_m = E_V eps_V)" },
-    ParamDoc { name: "h_p", unit: "-", default: "0.05", doc: "plastic hardening modulus ratio H_p/E" },
-    ParamDoc { name: "sigma_t", unit: "Pa", default: "70e6", doc: "tensile strength (damage onset)" },
-    ParamDoc { name: "r_st", unit: "-", default: "1.0", doc: "shear/tensile strength ratio of the damage criterion" },
-    ParamDoc { name: "g_f", unit: "J/m^2", default: "1000", doc: "fracture energy G_F (regularised by the facet length)" },
-];
 
 /// Long-term facet moduli derived from (E, ν) [Pa].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -227,11 +139,9 @@ pub struct FacetModuli {
     pub e_t: f64,
 }
 
-impl Plugin for Polymer {
-    const SUMMARY: &'static str =
-        "glassy thermoset: volumetric-deviatoric split, Prony viscoelasticity, pressure-sensitive plasticity, tensile damage";
-    const PARAMS: &'static [ParamDoc] = PARAMS;
-    fn validate(&self) -> Result<(), String> {
+impl Polymer {
+    /// Physical ranges of every parameter; the message names the field and its unit.
+    fn check(&self) -> Result<(), String> {
         let pos = |n: &str, u: &str, v: f64| {
             if v > 0.0 && v.is_finite() {
                 Ok(())
