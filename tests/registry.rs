@@ -1,14 +1,19 @@
-//! The registry: the exact set of built-in plugins, documented parameters, and a researcher's
-//! own plugin crate used from a scene.
+//! The registry: the exact set of built-in plugins, documented parameters, the parameter
+//! schemas declared with `plugin_params!` (defaults, required and unknown fields), and a
+//! researcher's own plugin crate used from a scene.
 
 mod common;
 
+use ldpm_damage_lattice::DamageLattice;
 use ldpm_engine::integrator::{Integrator, SubdomainSplitter};
-use ldpm_engine::material::MaterialKernel;
+use ldpm_engine::material::{ElasticModuli, FacetPoint, Material, MaterialKernel};
 use ldpm_engine::mesh::MeshSource;
-use ldpm_engine::registry::Registry;
+use ldpm_engine::params::{ParamSchema, Presence};
+use ldpm_engine::registry::{ParamDoc, Plugin, Registry};
 use ldpm_engine::run::{self, RunOptions, Status};
-use ldpm_plugin_example as _;
+use ldpm_polymer::Polymer;
+use serde::de::DeserializeOwned;
+use std::fmt::Debug;
 
 #[test]
 fn builtin_names_are_exactly_these() {
@@ -32,31 +37,246 @@ fn builtin_names_are_exactly_these() {
     );
 }
 
-#[test]
-fn every_parameter_is_documented() {
-    let r = ldpm::registry().unwrap();
+/// Every way the documented parameters of the plugins in `r` disagree with their types: a
+/// field missing from the table or a row for no field, an empty summary, unit, default or doc.
+fn documentation_errors(r: &Registry) -> Vec<String> {
     let docs = r.describe();
+    let mut errors = Vec::new();
     for (kind, name, fields) in r.fields() {
         let (_, _, summary, params) = docs.iter().find(|d| d.0 == kind && d.1 == name).unwrap();
-        assert!(!summary.is_empty(), "{name} has no summary");
+        if summary.is_empty() {
+            errors.push(format!("{} {name} has no summary", kind.noun()));
+        }
         let mut documented: Vec<&str> = params.iter().map(|p| p.name).collect();
         let mut actual: Vec<&str> = fields.to_vec();
         documented.sort_unstable();
         actual.sort_unstable();
-        assert_eq!(
-            documented,
-            actual,
-            "{} {name}: documented parameters differ from its fields",
-            kind.noun()
-        );
+        if documented != actual {
+            errors.push(format!(
+                "{} {name}: documented parameters {documented:?} differ from its fields {actual:?}",
+                kind.noun()
+            ));
+        }
         for p in *params {
-            assert!(
-                !p.unit.is_empty() && !p.doc.is_empty() && !p.default.is_empty(),
-                "{name}.{}",
-                p.name
-            );
+            if p.unit.is_empty() || p.doc.is_empty() || p.default.is_empty() {
+                errors.push(format!(
+                    "{} {name}.{}: empty unit, default or doc",
+                    kind.noun(),
+                    p.name
+                ));
+            }
         }
     }
+    errors
+}
+
+#[test]
+fn every_parameter_is_documented() {
+    let r = ldpm::registry().unwrap();
+    assert_eq!(documentation_errors(&r), Vec::<String>::new());
+}
+
+/// A hand-written parameter type whose table forgot a field and documents one that does not
+/// exist: the check above must catch both (plugins not declared with `plugin_params!`).
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(dead_code)]
+struct Misdocumented {
+    e0: f64,
+    density: f64,
+}
+impl Plugin for Misdocumented {
+    const SUMMARY: &'static str = "test law with a stale parameter table";
+    const PARAMS: &'static [ParamDoc] = &[
+        ParamDoc {
+            name: "e0",
+            unit: "Pa",
+            default: "required",
+            doc: "normal modulus",
+        },
+        ParamDoc {
+            name: "rho",
+            unit: "",
+            default: "2400",
+            doc: "mass density",
+        },
+    ];
+}
+impl Material for Misdocumented {
+    fn elastic_moduli(&self) -> ElasticModuli {
+        ElasticModuli {
+            normal: self.e0,
+            tangential: 0.0,
+        }
+    }
+    fn density(&self) -> f64 {
+        self.density
+    }
+    fn stress(&self, _: &FacetPoint, _: &mut [f64]) -> [f64; 3] {
+        [0.0; 3]
+    }
+}
+
+#[test]
+fn the_documentation_check_catches_a_stale_table() {
+    let mut r = Registry::empty();
+    r.add(ldpm_engine::material_registration!("Stale", Misdocumented))
+        .unwrap();
+    r.add(ldpm_engine::material_registration!(
+        "Elastic",
+        ldpm_elastic::Elastic
+    ))
+    .unwrap();
+    assert_eq!(
+        documentation_errors(&r),
+        [
+            "material Stale: documented parameters [\"e0\", \"rho\"] differ from its fields \
+             [\"density\", \"e0\"]",
+            "material Stale.rho: empty unit, default or doc",
+        ]
+    );
+}
+
+/// Parse parameters of type `T` from the fields `fields` (RON, without the name).
+fn parse<T: DeserializeOwned>(fields: &str) -> Result<T, String> {
+    ron::from_str(&format!("({fields})")).map_err(|e| e.code.to_string())
+}
+
+/// Checks one type declared with `plugin_params!`, given a value for each required field:
+/// leaving a defaulted field out gives the same value as writing its documented default text;
+/// leaving out a required field is refused naming it; the table says "required" exactly for
+/// those; optional fields are `None`-able and documented.
+fn check_schema<T: ParamSchema + DeserializeOwned + PartialEq + Debug>(
+    type_name: &str,
+    required: &[(&str, &str)],
+) {
+    let join = |pairs: &mut dyn Iterator<Item = (&str, &str)>| {
+        pairs
+            .map(|(k, v)| format!("{k}: {v}, "))
+            .collect::<String>()
+    };
+    let given = join(&mut required.iter().copied());
+    let base: T = parse(&given).unwrap_or_else(|e| panic!("{type_name}({given}): {e}"));
+    assert_eq!(T::PARAMS.len(), T::PRESENCE.len());
+    for (p, presence) in T::PARAMS.iter().zip(T::PRESENCE) {
+        let listed = required.iter().any(|r| r.0 == p.name);
+        match presence {
+            Presence::Default => {
+                assert!(!listed, "{type_name}.{} has a default", p.name);
+                let text = format!("{given}{}: {}", p.name, p.default);
+                let explicit: T =
+                    parse(&text).unwrap_or_else(|e| panic!("{type_name}({text}): {e}"));
+                assert_eq!(explicit, base, "{type_name}.{} = {}", p.name, p.default);
+            }
+            Presence::Required => {
+                assert!(listed, "{type_name}.{} is required", p.name);
+                assert_eq!(p.default, "required");
+                let without = join(&mut required.iter().copied().filter(|r| r.0 != p.name));
+                assert_eq!(
+                    parse::<T>(&without).unwrap_err(),
+                    format!(
+                        "Unexpected missing field named `{}` in `{type_name}`",
+                        p.name
+                    )
+                );
+            }
+            Presence::Optional => {
+                assert!(!listed && p.default != "required", "{type_name}.{}", p.name);
+            }
+        }
+    }
+    let unknown = parse::<T>(&format!("{given}no_such_field: 1")).unwrap_err();
+    assert!(
+        unknown.starts_with(&format!(
+            "Unexpected field named `no_such_field` in `{type_name}`, expected"
+        )),
+        "{unknown}"
+    );
+}
+
+#[test]
+fn every_declared_schema_round_trips_its_defaults() {
+    check_schema::<ldpm_elastic::Elastic>("Elastic", &[("e0", "30e9")]);
+    check_schema::<DamageLattice>("DamageLattice", &[]);
+    check_schema::<Polymer>("Polymer", &[]);
+    check_schema::<ldpm_mesh_basic::Chain>("Chain", &[("n", "3"), ("length", "1.0")]);
+    check_schema::<ldpm_mesh_basic::CubicLattice>(
+        "CubicLattice",
+        &[("n", "(2, 3, 4)"), ("spacing", "0.01")],
+    );
+    check_schema::<ldpm_mesh_basic::Import>("Import", &[("file", "\"bar.mesh\"")]);
+    check_schema::<ldpm_mesh_gen::LdpmMesh>(
+        "LdpmMesh",
+        &[("shape", "DogBone(width: 0.1, thickness: 0.05)")],
+    );
+    check_schema::<ldpm_mesh_gen::ChronoImport>("ChronoImport", &[("dir", "\"cube\"")]);
+    check_schema::<ldpm_plugin_example::BilinearSpring>(
+        "BilinearSpring",
+        &[("e_tension", "10e9"), ("e_compression", "20e9")],
+    );
+}
+
+#[test]
+fn defaults_are_the_documented_values() {
+    // `Default::default()` is what a scene's `Name()` gives.
+    assert_eq!(
+        DamageLattice::default(),
+        ron::from_str::<DamageLattice>("DamageLattice()").unwrap()
+    );
+    assert_eq!(
+        Polymer::default(),
+        ron::from_str::<Polymer>("Polymer()").unwrap()
+    );
+    // The values themselves did not move with the declaration (histories depend on them).
+    let d = DamageLattice::default();
+    assert_eq!(
+        [d.e0, d.alpha, d.sigma_t, d.r_st, d.n_t, d.l_t, d.r_s, d.sigma_c0, d.h_c0],
+        [60.273e9, 0.25, 3.44e6, 2.6, 0.4, 0.12, 0.0, 150e6, 0.4]
+    );
+    assert_eq!(
+        [
+            d.kappa_c0, d.kappa_c1, d.kappa_c2, d.kappa_c3, d.beta, d.mu0, d.mu_inf, d.sigma_n0,
+            d.density
+        ],
+        [2.0, 1.0, 5.0, 0.1, 0.0, 0.4, 0.0, 600e6, 2338.0]
+    );
+    let p = Polymer::default();
+    assert_eq!((p.prony_g, p.prony_tau), (vec![0.3, 0.2], vec![1e-5, 1e-3]));
+    assert_eq!(
+        [
+            p.e, p.nu, p.density, p.sigma_y, p.r_cy, p.r_sy, p.mu_p, p.h_p, p.sigma_t, p.r_st,
+            p.g_f
+        ],
+        [3.0e9, 0.38, 1200.0, 75e6, 1.2, 0.6, 0.2, 0.05, 70e6, 1.0, 1000.0]
+    );
+    let c: ldpm_mesh_gen::ChronoImport = parse("dir: \"x\"").unwrap();
+    assert_eq!(
+        (c.prefix.as_str(), c.mode, c.length_scale, c.d_min),
+        ("LDPMgeo000", ldpm_mesh_gen::ImportMode::Facets, 1e-3, None)
+    );
+    let c: ldpm_mesh_gen::ChronoImport = parse("dir: \"x\", d_min: 0.004").unwrap();
+    assert_eq!(c.d_min, Some(0.004));
+    let l: ldpm_mesh_gen::LdpmMesh = parse("shape: DogBone(width: 0.1, thickness: 0.05)").unwrap();
+    assert_eq!(
+        (
+            l.d_min,
+            l.d_max,
+            l.n_f,
+            l.volume_fraction,
+            l.surface_spacing
+        ),
+        (0.006, 0.012, 0.5, 0.7, 1.0)
+    );
+    assert_eq!((l.seed, l.max_trials, l.zones.len()), (1, 100_000, 0));
+    let e: ldpm_elastic::Elastic = parse("e0: 1e9").unwrap();
+    assert_eq!((e.alpha, e.density), (0.25, 2400.0));
+    let b: ldpm_plugin_example::BilinearSpring =
+        parse("e_tension: 1e9, e_compression: 2e9").unwrap();
+    assert_eq!((b.alpha, b.density), (0.25, 2400.0));
+    let ch: ldpm_mesh_basic::Chain = parse("n: 2, length: 1.0").unwrap();
+    assert_eq!((ch.area, ch.rotations), (1e-4, false));
+    let cl: ldpm_mesh_basic::CubicLattice = parse("n: (2, 2, 2), spacing: 1.0").unwrap();
+    assert_eq!((cl.origin, cl.rotations), ([0.0; 3], true));
 }
 
 #[test]
@@ -85,6 +305,20 @@ fn list_prints_every_plugin_with_units() {
         for p in params {
             assert!(text.contains(&format!("[{}]", p.unit)));
         }
+    }
+    // Rows as declared with `plugin_params!`: unit, default text and doc comment.
+    for line in [
+        "      e0               [Pa] default required: normal modulus E0\n",
+        "      density          [kg/m^3] default 2400.0: mass density of the particles\n",
+        "      prony_tau        [s] default [1e-5, 1e-3]: Prony relaxation times tau_i (same length as prony_g)\n",
+        "      mu_p             [-] default 0.2: pressure sensitivity of the yield stress, Y = sigma_y - mu_p sigma_m (sigma_m = E_V eps_V)\n",
+        "      origin           [m] default (0.0, 0.0, 0.0): lower corner of the block\n",
+        "      mode             [-] default Facets: Facets: the preprocessor's facets; Retessellate: our tessellation of its particles and tets\n",
+        "      prefix           [-] default \"LDPMgeo000\": file prefix: <prefix>-data-nodes.dat etc.\n",
+        "      d_min            [m] default minPar of the folder's .cwPar file, else the smallest particle: d_min for the fictitious surface-node diameter 1.1 d_min (Retessellate)\n",
+        "      zones            [m] default []: refinement zones: Zone(region: Box(min, max) | Slab(axis, min, max) | Sphere(centre, radius), d_min, d_max, n_f: 0.5, transition: 0)\n",
+    ] {
+        assert!(text.contains(line), "missing {line:?} in\n{text}");
     }
 }
 
