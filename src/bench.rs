@@ -431,7 +431,8 @@ fn kernels(args: &BenchArgs, reg: &Registry, report: &mut BenchReport) -> Result
             parse_spec::<dyn MaterialKernel>(reg, spec).map_err(|e| format!("--material: {e}"))?;
         let kernel: Arc<dyn MaterialKernel> = Arc::from(mat.value);
         let history_len = kernel.history_len();
-        let model = build::single_material(mesh.clone(), &mat.name, kernel)?;
+        let model =
+            build::single_material(mesh.clone(), &mat.name, kernel).map_err(|e| e.to_string())?;
         // One domain, timed with every pool in turn, repeat after repeat: a load that comes
         // and goes on the machine then affects every thread count alike.
         let pools = args

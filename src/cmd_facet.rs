@@ -25,9 +25,8 @@
 
 use ldpm_engine::facet_driver::{drive, FacetPath, FacetResponse, PathKind};
 use ldpm_engine::material::MaterialKernel;
-use ldpm_engine::registry::{with_registry, Registry, Spec};
+use ldpm_engine::registry::{Registry, Spec};
 use std::path::PathBuf;
-use std::sync::Arc;
 
 /// Arguments of `ldpm facet`.
 #[derive(clap::Args, Debug, Clone, PartialEq)]
@@ -66,12 +65,8 @@ pub struct FacetArgs {
 
 /// Parse a material spec such as `DamageLattice(l_t: 0.2)` with the plugins of `registry`.
 pub fn parse_material(spec: &str, registry: &Registry) -> Result<Spec<dyn MaterialKernel>, String> {
-    with_registry(Arc::new(registry.clone()), || {
-        ron::Options::default()
-            .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
-            .from_str::<Spec<dyn MaterialKernel>>(spec)
-    })
-    .map_err(|e| format!("--material '{spec}': {e}"))
+    ldpm_engine::scenario::parse_spec(registry, spec)
+        .map_err(|e| format!("--material '{spec}': {e}"))
 }
 
 /// The path described by `args`.

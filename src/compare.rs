@@ -246,7 +246,7 @@ pub fn compare(args: &CompareArgs, reg: &Registry) -> Result<Vec<CompareRow>, St
             None => {
                 let mut best: Option<(usize, f64)> = None;
                 for (k, s) in specs.iter().enumerate() {
-                    let p = parse_spec::<dyn Integrator>(reg, s)?;
+                    let p = parse_spec::<dyn Integrator>(reg, s).map_err(|e| e.to_string())?;
                     if p.name == "CentralDifference" {
                         let dt = p.value.fine_step();
                         if best.is_none_or(|b| dt < b.1) {

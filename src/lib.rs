@@ -31,7 +31,7 @@ use ldpm_splitters as _;
 
 /// Every plugin linked into this build.
 pub fn registry() -> Result<Registry, String> {
-    Registry::from_inventory()
+    Registry::from_inventory().map_err(|e| e.to_string())
 }
 
 /// The text `ldpm list` prints: every plugin by kind, with summary and parameters.

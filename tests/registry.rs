@@ -73,7 +73,7 @@ fn duplicate_names_are_rejected() {
             ldpm_elastic::Elastic
         ))
         .unwrap_err();
-    assert_eq!(e, "material 'Elastic' is registered twice");
+    assert_eq!(e.to_string(), "material 'Elastic' is registered twice");
 }
 
 #[test]

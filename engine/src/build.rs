@@ -4,7 +4,7 @@
 
 use crate::kinematics::{facet_frame, tet_volume};
 use crate::material::MaterialKernel;
-use crate::mesh::MeshData;
+use crate::mesh::{MeshData, MeshError};
 use crate::model::{FacetSet, MaterialRange, Model};
 use crate::sets::Selector;
 use std::collections::BTreeMap;
@@ -22,6 +22,37 @@ pub struct MaterialAssign {
     pub region: Selector,
 }
 
+/// Why a model cannot be built from a mesh and a material assignment.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum BuildError {
+    /// The mesh fails [`MeshData::validate`].
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+    /// The assignment is empty.
+    #[error("no material is assigned")]
+    NoMaterial,
+    /// A `Set("name")` region names a set that is not given.
+    #[error("material region Set(\"{name}\") names no set")]
+    UnknownRegionSet {
+        /// The set named.
+        name: String,
+    },
+    /// A facet lies in none of the material regions.
+    #[error("facet {facet} (centroid {centroid:?}) lies in no material region")]
+    FacetWithoutMaterial {
+        /// Facet index in the mesh.
+        facet: usize,
+        /// Its centroid [m].
+        centroid: [f64; 3],
+    },
+    /// A tet of the mesh has zero volume.
+    #[error("tet {tet} has zero volume")]
+    ZeroVolumeTet {
+        /// Tet index.
+        tet: usize,
+    },
+}
+
 /// Build a model with the given material assignment and no boundary conditions.
 ///
 /// `sets` resolves `Selector::Set` regions. Every facet must receive a material.
@@ -29,10 +60,10 @@ pub fn model(
     mesh: MeshData,
     assign: &[MaterialAssign],
     sets: &BTreeMap<String, Vec<u32>>,
-) -> Result<Model, String> {
+) -> Result<Model, BuildError> {
     mesh.validate()?;
     if assign.is_empty() {
-        return Err("no material is assigned".into());
+        return Err(BuildError::NoMaterial);
     }
     let np = mesh.particles.len();
     let nf = mesh.facets.len();
@@ -44,7 +75,7 @@ pub fn model(
             Selector::Set(name) => {
                 let ids = sets
                     .get(name)
-                    .ok_or_else(|| format!("material region Set(\"{name}\") names no set"))?;
+                    .ok_or_else(|| BuildError::UnknownRegionSet { name: name.clone() })?;
                 let mut m = vec![false; np];
                 for &p in ids {
                     m[p as usize] = true;
@@ -67,10 +98,10 @@ pub fn model(
     for k in 0..nf {
         let (i, j) = (mesh.facets.i[k], mesh.facets.j[k]);
         fmat[k] = pick(mesh.facets.centroid[k], &[i, j]).ok_or_else(|| {
-            format!(
-                "facet {k} (centroid {:?}) lies in no material region",
-                mesh.facets.centroid[k].to_array()
-            )
+            BuildError::FacetWithoutMaterial {
+                facet: k,
+                centroid: mesh.facets.centroid[k].to_array(),
+            }
         })?;
     }
     // Particle material: the region containing its centre, else the material of its first facet.
@@ -163,7 +194,7 @@ pub fn model(
         })
         .collect::<Vec<_>>();
     if let Some(k) = tet_volume.iter().position(|v| v.abs() < 1e-300) {
-        return Err(format!("tet {k} has zero volume"));
+        return Err(BuildError::ZeroVolumeTet { tet: k });
     }
     Ok(Model {
         dofs: mesh.dofs,
@@ -190,7 +221,7 @@ pub fn single_material(
     mesh: MeshData,
     name: &str,
     kernel: Arc<dyn MaterialKernel>,
-) -> Result<Model, String> {
+) -> Result<Model, BuildError> {
     model(
         mesh,
         &[MaterialAssign {

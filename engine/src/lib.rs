@@ -18,12 +18,14 @@
 //! - [`run`]: the time loop, health checks, outputs and run summary.
 //! - [`output`]: CSV history, VTU/PVD snapshots, JSON summary.
 //! - [`registry`]: plugins by name.
+//! - [`span`]: positions of values in a RON text; [`error`]: the error types of every layer.
 
 // Index loops are the clearest form of the numerical kernels, and `!(x > 0.0)` is how a range
 // check rejects NaN as well.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod build;
+pub mod error;
 pub mod explicit;
 pub mod facet_driver;
 pub mod integrator;
@@ -37,6 +39,7 @@ pub mod registry;
 pub mod run;
 pub mod scenario;
 pub mod sets;
+pub mod span;
 pub mod stability;
 
 #[doc(hidden)]

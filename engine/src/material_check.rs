@@ -28,8 +28,7 @@
 //! ```
 
 use crate::material::{FacetPoint, Material, MaterialKernel};
-use crate::registry::{with_registry, Registration, Registry, Spec};
-use std::sync::Arc;
+use crate::registry::{Registration, Registry};
 
 /// A tiny xorshift64* generator for reproducible random paths (no dependency).
 #[derive(Clone, Debug)]
@@ -367,14 +366,10 @@ pub fn build(
     spec: &str,
 ) -> Result<Box<dyn MaterialKernel>, String> {
     let mut r = Registry::empty();
-    r.add(reg)?;
-    with_registry(Arc::new(r), || {
-        ron::Options::default()
-            .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
-            .from_str::<Spec<dyn MaterialKernel>>(spec)
-    })
-    .map(|s| s.value)
-    .map_err(|e| e.to_string())
+    r.add(reg).map_err(|e| e.to_string())?;
+    crate::scenario::parse_spec::<dyn MaterialKernel>(&r, spec)
+        .map(|s| s.value)
+        .map_err(|e| e.to_string())
 }
 
 /// Generate the generic material checks as `#[test]`s in module `$m`.

@@ -128,81 +128,89 @@ impl MeshData {
     /// Check the mesh for what would make a model meaningless: negative or zero volumes,
     /// out-of-range ids, zero-length edges, zero or negative facet areas, non-finite numbers.
     /// Returns the first problem found, naming the particle or facet.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), MeshError> {
         let p = &self.particles;
         let n = p.len();
         if n == 0 {
-            return Err("the mesh has no particles".into());
+            return Err(MeshError::NoParticles);
         }
         if p.radius.len() != n || p.volume.len() != n || p.inertia.len() != n {
-            return Err("particle arrays have different lengths".into());
+            return Err(MeshError::ParticleArrays);
         }
         for k in 0..n {
             if !p.position[k].is_finite() {
-                return Err(format!("particle {k} has a non-finite position"));
+                return Err(MeshError::ParticlePosition { particle: k });
             }
             if p.volume[k].is_nan() || p.volume[k] <= 0.0 {
-                return Err(format!(
-                    "particle {k} has a non-positive volume {} m³ (mass would be negative or zero)",
-                    p.volume[k]
-                ));
+                return Err(MeshError::ParticleVolume {
+                    particle: k,
+                    volume: p.volume[k],
+                });
             }
             let j = p.inertia[k];
             if self.dofs == DofKind::Full && !(j.x > 0.0 && j.y > 0.0 && j.z > 0.0) {
-                return Err(format!(
-                    "particle {k} has a non-positive rotational inertia {:?} m⁵",
-                    j.to_array()
-                ));
+                return Err(MeshError::ParticleInertia {
+                    particle: k,
+                    inertia: j.to_array(),
+                });
             }
             if p.radius[k].is_nan() || p.radius[k] < 0.0 {
-                return Err(format!(
-                    "particle {k} has a negative radius {}",
-                    p.radius[k]
-                ));
+                return Err(MeshError::ParticleRadius {
+                    particle: k,
+                    radius: p.radius[k],
+                });
             }
         }
         let f = &self.facets;
         let m = f.len();
         if f.j.len() != m || f.centroid.len() != m || f.area.len() != m || f.tet.len() != m {
-            return Err("facet arrays have different lengths".into());
+            return Err(MeshError::FacetArrays);
         }
         for k in 0..m {
             let (i, j) = (f.i[k] as usize, f.j[k] as usize);
             if i >= n || j >= n {
-                return Err(format!(
-                    "facet {k} refers to particle {} but the mesh has {n} particles",
-                    i.max(j)
-                ));
+                return Err(MeshError::FacetParticle {
+                    facet: k,
+                    particle: i.max(j),
+                    particles: n,
+                });
             }
             if i == j {
-                return Err(format!("facet {k} joins particle {i} to itself"));
+                return Err(MeshError::FacetLoop {
+                    facet: k,
+                    particle: i,
+                });
             }
             let len = (p.position[j] - p.position[i]).length();
             if len.is_nan() || len <= 1e-14 {
-                return Err(format!(
-                    "facet {k} has zero length: particles {i} and {j} coincide"
-                ));
+                return Err(MeshError::FacetLength { facet: k, i, j });
             }
             if f.area[k].is_nan() || f.area[k] <= 0.0 {
-                return Err(format!(
-                    "facet {k} (particles {i}-{j}) has a non-positive area {} m²",
-                    f.area[k]
-                ));
+                return Err(MeshError::FacetArea {
+                    facet: k,
+                    i,
+                    j,
+                    area: f.area[k],
+                });
             }
             if !f.centroid[k].is_finite() {
-                return Err(format!("facet {k} has a non-finite centroid"));
+                return Err(MeshError::FacetCentroid { facet: k });
             }
             let t = f.tet[k];
             if t != NO_TET && t as usize >= self.tets.len() {
-                return Err(format!(
-                    "facet {k} refers to tet {t} but the mesh has {} tets",
-                    self.tets.len()
-                ));
+                return Err(MeshError::FacetTet {
+                    facet: k,
+                    tet: t,
+                    tets: self.tets.len(),
+                });
             }
         }
         for (k, t) in self.tets.iter().enumerate() {
             if t.iter().any(|&v| v as usize >= n) {
-                return Err(format!("tet {k} refers to a particle beyond {n}"));
+                return Err(MeshError::TetParticle {
+                    tet: k,
+                    particles: n,
+                });
             }
         }
         Ok(())
@@ -219,6 +227,116 @@ impl MeshData {
             })
             .sum()
     }
+}
+
+/// The first problem [`MeshData::validate`] finds in a mesh.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    /// The mesh has no particles.
+    #[error("the mesh has no particles")]
+    NoParticles,
+    /// The particle arrays have different lengths.
+    #[error("particle arrays have different lengths")]
+    ParticleArrays,
+    /// A particle position is NaN or infinite.
+    #[error("particle {particle} has a non-finite position")]
+    ParticlePosition {
+        /// Particle id.
+        particle: usize,
+    },
+    /// A particle's cell volume is ≤ 0 or NaN.
+    #[error(
+        "particle {particle} has a non-positive volume {volume} m³ (mass would be negative or zero)"
+    )]
+    ParticleVolume {
+        /// Particle id.
+        particle: usize,
+        /// Its volume [m³].
+        volume: f64,
+    },
+    /// A particle with rotational DOFs has a rotational inertia ≤ 0 about some axis.
+    #[error("particle {particle} has a non-positive rotational inertia {inertia:?} m⁵")]
+    ParticleInertia {
+        /// Particle id.
+        particle: usize,
+        /// Its inertia per unit density [m⁵].
+        inertia: [f64; 3],
+    },
+    /// A particle radius is negative or NaN.
+    #[error("particle {particle} has a negative radius {radius}")]
+    ParticleRadius {
+        /// Particle id.
+        particle: usize,
+        /// Its radius [m].
+        radius: f64,
+    },
+    /// The facet arrays have different lengths.
+    #[error("facet arrays have different lengths")]
+    FacetArrays,
+    /// A facet names a particle beyond the last one.
+    #[error("facet {facet} refers to particle {particle} but the mesh has {particles} particles")]
+    FacetParticle {
+        /// Facet index.
+        facet: usize,
+        /// The particle id it names.
+        particle: usize,
+        /// Number of particles.
+        particles: usize,
+    },
+    /// A facet joins a particle to itself.
+    #[error("facet {facet} joins particle {particle} to itself")]
+    FacetLoop {
+        /// Facet index.
+        facet: usize,
+        /// The particle.
+        particle: usize,
+    },
+    /// A facet's two particles coincide.
+    #[error("facet {facet} has zero length: particles {i} and {j} coincide")]
+    FacetLength {
+        /// Facet index.
+        facet: usize,
+        /// First particle.
+        i: usize,
+        /// Second particle.
+        j: usize,
+    },
+    /// A facet area is ≤ 0 or NaN.
+    #[error("facet {facet} (particles {i}-{j}) has a non-positive area {area} m²")]
+    FacetArea {
+        /// Facet index.
+        facet: usize,
+        /// First particle.
+        i: usize,
+        /// Second particle.
+        j: usize,
+        /// Its area [m²].
+        area: f64,
+    },
+    /// A facet centroid is NaN or infinite.
+    #[error("facet {facet} has a non-finite centroid")]
+    FacetCentroid {
+        /// Facet index.
+        facet: usize,
+    },
+    /// A facet names a tet beyond the last one.
+    #[error("facet {facet} refers to tet {tet} but the mesh has {tets} tets")]
+    FacetTet {
+        /// Facet index.
+        facet: usize,
+        /// The tet it names.
+        tet: u32,
+        /// Number of tets.
+        tets: usize,
+    },
+    /// A tet names a particle beyond the last one.
+    #[error("tet {tet} refers to a particle beyond {particles}")]
+    TetParticle {
+        /// Tet index.
+        tet: usize,
+        /// Number of particles.
+        particles: usize,
+    },
 }
 
 /// What a mesh source may need from the scene around it.

@@ -7,17 +7,16 @@
 //! [`Registry::add`] adds one by hand (tests, out-of-tree plugins).
 //!
 //! A scene names a plugin in native RON syntax, `integrator: CentralDifference(dt: 1e-7)`;
-//! [`Spec`] reads the name as an identifier and hands the parenthesised fields to the
-//! registered builder, so errors keep their line and column.
+//! a [`SpecSeed`] carrying the registry reads the name as an identifier and hands the
+//! parenthesised fields to the registered builder, so errors keep their line and column
+//! ([`Registry::parse`] for a spec on its own).
 
 use crate::integrator::{Integrator, SubdomainSplitter};
 use crate::material::MaterialKernel;
 use crate::mesh::MeshSource;
 use serde::de::{self, DeserializeSeed, Deserializer, EnumAccess, VariantAccess, Visitor};
-use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::fmt;
-use std::sync::Arc;
 
 /// Documentation of one parameter of a plugin, shown by `ldpm list`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -82,6 +81,12 @@ pub enum PluginKind {
     SubdomainSplitter,
 }
 
+impl fmt::Display for PluginKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.noun())
+    }
+}
+
 impl PluginKind {
     /// Lower-case noun used in messages ("unknown integrator ...").
     pub fn noun(self) -> &'static str {
@@ -140,7 +145,7 @@ impl Registry {
     }
 
     /// Every plugin linked into this program. Fails on a name registered twice.
-    pub fn from_inventory() -> Result<Self, String> {
+    pub fn from_inventory() -> Result<Self, RegistryError> {
         let mut r = Registry::default();
         for reg in inventory::iter::<Registration<dyn MeshSource>> {
             r.add(*reg)?;
@@ -158,14 +163,13 @@ impl Registry {
     }
 
     /// Add one registration by hand. Fails if the name is taken within its kind.
-    pub fn add<T: ?Sized + Kind>(&mut self, reg: Registration<T>) -> Result<(), String> {
+    pub fn add<T: ?Sized + Kind>(&mut self, reg: Registration<T>) -> Result<(), RegistryError> {
         let slot = T::slot_mut(self);
         if slot.contains_key(reg.name) {
-            return Err(format!(
-                "{} '{}' is registered twice",
-                T::KIND.noun(),
-                reg.name
-            ));
+            return Err(RegistryError::Duplicate {
+                kind: T::KIND,
+                name: reg.name,
+            });
         }
         slot.insert(reg.name, reg);
         Ok(())
@@ -218,22 +222,41 @@ impl Registry {
     }
 }
 
-thread_local! {
-    static CURRENT: RefCell<Option<Arc<Registry>>> = const { RefCell::new(None) };
+/// A plugin registered twice under one name.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RegistryError {
+    /// Two registrations of one kind share a name.
+    #[error("{kind} '{name}' is registered twice")]
+    Duplicate {
+        /// Kind of the plugin.
+        kind: PluginKind,
+        /// The name registered twice.
+        name: &'static str,
+    },
 }
 
-/// Run `f` with `reg` as the registry that [`Spec`] deserialization consults.
-pub fn with_registry<R>(reg: Arc<Registry>, f: impl FnOnce() -> R) -> R {
-    struct Reset(Option<Arc<Registry>>);
-    impl Drop for Reset {
-        fn drop(&mut self) {
-            let old = self.0.take();
-            CURRENT.with(|c| *c.borrow_mut() = old);
+/// An error in a plugin spec such as `Elastic(e0: -1)`: where in the spec's text (1-based
+/// line and column, as RON reports them) and what is wrong.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{line}:{col}: {message}")]
+pub struct SpecError {
+    /// Line in the spec's text (1-based).
+    pub line: usize,
+    /// Column in the spec's text (1-based, in characters).
+    pub col: usize,
+    /// What is wrong: a RON syntax or type error, an unknown plugin name, or the plugin's own
+    /// range check (which names the field and its unit).
+    pub message: String,
+}
+
+impl From<ron::error::SpannedError> for SpecError {
+    fn from(e: ron::error::SpannedError) -> Self {
+        SpecError {
+            line: e.span.start.line,
+            col: e.span.start.col,
+            message: e.code.to_string(),
         }
     }
-    let old = CURRENT.with(|c| c.borrow_mut().replace(reg));
-    let _reset = Reset(old);
-    f()
 }
 
 /// A plugin chosen in a scene: its name, the built object, and the RON text of its spec.
@@ -247,6 +270,18 @@ pub struct Spec<T: ?Sized> {
 impl<T: ?Sized> fmt::Debug for Spec<T> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "Spec({})", self.name)
+    }
+}
+
+impl Registry {
+    /// Parse a plugin spec such as `Elastic(e0: 30e9)` of kind `T` (in RON, with `options`),
+    /// building the plugin with the registration its name selects.
+    pub fn parse<T: ?Sized + Kind>(
+        &self,
+        text: &str,
+        options: &ron::Options,
+    ) -> Result<Spec<T>, SpecError> {
+        Ok(options.from_str_seed(text, SpecSeed::<T>::new(self))?)
     }
 }
 
@@ -277,43 +312,56 @@ impl<'de, T: ?Sized + 'static> DeserializeSeed<'de> for Build<T> {
     }
 }
 
-impl<'de, T: ?Sized + Kind> serde::Deserialize<'de> for Spec<T> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let reg = CURRENT.with(|c| c.borrow().clone()).ok_or_else(|| {
-            de::Error::custom("internal: no plugin registry is active (use with_registry)")
-        })?;
-        struct V<T: ?Sized>(Arc<Registry>, std::marker::PhantomData<T>);
-        impl<'de, T: ?Sized + Kind> Visitor<'de> for V<T> {
-            type Value = Spec<T>;
-            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                write!(
-                    f,
-                    "a {} such as {}(...), one of: {}",
-                    T::KIND.noun(),
-                    self.0.names::<T>().first().copied().unwrap_or("Name"),
-                    self.0.names::<T>().join(", ")
-                )
-            }
-            fn visit_enum<A: EnumAccess<'de>>(self, a: A) -> Result<Spec<T>, A::Error> {
-                let (name, va) = a.variant_seed(Ident)?;
-                let Some(r) = self.0.get::<T>(&name) else {
-                    return Err(de::Error::custom(format!(
-                        "unknown {} '{}', expected one of: {}",
-                        T::KIND.noun(),
-                        name,
-                        self.0.names::<T>().join(", ")
-                    )));
-                };
-                let value = va.newtype_variant_seed(Build::<T>(r.build))?;
-                Ok(Spec { name, value })
-            }
+/// Deserializes a [`Spec`] of kind `T` with the plugins of one [`Registry`]: the name, read as
+/// an identifier, selects the registration, whose builder reads the parenthesised fields (so
+/// errors keep their line and column).
+pub struct SpecSeed<'r, T: ?Sized> {
+    registry: &'r Registry,
+    kind: std::marker::PhantomData<fn() -> Box<T>>,
+}
+
+impl<'r, T: ?Sized> SpecSeed<'r, T> {
+    /// A seed reading specs with the plugins of `registry`.
+    pub fn new(registry: &'r Registry) -> Self {
+        SpecSeed {
+            registry,
+            kind: std::marker::PhantomData,
         }
-        let names: &'static [&'static str] = Box::leak(reg.names::<T>().into_boxed_slice());
-        d.deserialize_enum(
-            "plugin",
-            names,
-            V::<T>(reg.clone(), std::marker::PhantomData),
+    }
+}
+
+impl<'de, T: ?Sized + Kind> DeserializeSeed<'de> for SpecSeed<'_, T> {
+    type Value = Spec<T>;
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Spec<T>, D::Error> {
+        // RON does not look at the variant list; the visitor checks the name itself.
+        d.deserialize_enum("plugin", &[], self)
+    }
+}
+
+impl<'de, T: ?Sized + Kind> Visitor<'de> for SpecSeed<'_, T> {
+    type Value = Spec<T>;
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let names = self.registry.names::<T>();
+        write!(
+            f,
+            "a {} such as {}(...), one of: {}",
+            T::KIND.noun(),
+            names.first().copied().unwrap_or("Name"),
+            names.join(", ")
         )
+    }
+    fn visit_enum<A: EnumAccess<'de>>(self, a: A) -> Result<Spec<T>, A::Error> {
+        let (name, va) = a.variant_seed(Ident)?;
+        let Some(r) = self.registry.get::<T>(&name) else {
+            return Err(de::Error::custom(format!(
+                "unknown {} '{}', expected one of: {}",
+                T::KIND.noun(),
+                name,
+                self.registry.names::<T>().join(", ")
+            )));
+        };
+        let value = va.newtype_variant_seed(Build::<T>(r.build))?;
+        Ok(Spec { name, value })
     }
 }
 

@@ -14,16 +14,20 @@
 //! ```
 //!
 //! Every field is documented on [`SceneFile`]. Errors name `file:line:col` and what was
-//! expected; errors found after parsing (an unknown set, an empty set, a mesh that cannot be
-//! built) point at the place in the file that caused them.
+//! expected. Errors found after parsing (an unknown set, an empty set, a mesh that cannot be
+//! built) point at the offending value itself, found by its path in the document
+//! ([`crate::span::find`]), whatever else the file contains; errors inside a plugin spec are
+//! placed in the file from the spec's own position.
 
-use crate::build::{self, MaterialAssign};
+use crate::build::{self, BuildError, MaterialAssign};
 use crate::integrator::{Integrator, SubdomainSplitter};
 use crate::material::MaterialKernel;
 use crate::mesh::{DofKind, MeshContext, MeshSource};
 use crate::model::{Constraint, Load, Model, Motion, Ramp};
-use crate::registry::{with_registry, Registry, Spec};
+use crate::registry::{Kind, Registry, Spec, SpecError};
 use crate::sets::Selector;
+use crate::span::{self, Span, Step};
+use ron::value::RawValue;
 use serde::de::{self, Deserializer};
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -92,17 +96,14 @@ impl Dof {
 }
 
 /// One material of the scene.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug)]
 pub struct MaterialEntry {
     /// The facet law, e.g. `Elastic(e0: 30e9)`.
     pub law: Spec<dyn MaterialKernel>,
     /// Where it applies (facet centroids and particle centres); default `All`. Later entries
     /// override earlier ones.
-    #[serde(default = "all")]
     pub region: Selector,
     /// Name in reports and for the `ByMaterial` splitter; default the law's plugin name.
-    #[serde(default, deserialize_with = "some")]
     pub name: Option<String>,
 }
 
@@ -274,44 +275,34 @@ impl Default for Health {
     }
 }
 
-/// The scene file, as written.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+/// The scene file, as written (read by [`Scene::parse`], which builds the plugin specs with
+/// the registry).
 pub struct SceneFile {
     /// Free-text title.
-    #[serde(default)]
     pub title: String,
     /// Mesh source, e.g. `Chain(n: 101, length: 1.0)`.
     pub mesh: Spec<dyn MeshSource>,
     /// Materials, each with its region (moved into the model by [`Scene::compile`]).
     pub materials: Vec<MaterialEntry>,
     /// Named particle sets: name → selector.
-    #[serde(default)]
     pub sets: BTreeMap<String, Selector>,
     /// Boundary conditions.
-    #[serde(default)]
     pub boundary: Vec<Boundary>,
     /// Initial velocities (prescribed DOFs take their prescribed velocity instead).
-    #[serde(default)]
     pub initial: Vec<InitialVelocity>,
     /// Time integrator, e.g. `CentralDifference(dt: 1e-7)`.
     pub integrator: Spec<dyn Integrator>,
     /// Subdomain splitter, e.g. `Region(shape: Box(...))`; default `Single()`.
-    #[serde(default, deserialize_with = "some")]
     pub splitter: Option<Spec<dyn SubdomainSplitter>>,
     /// Simulated time [s].
     pub duration: Positive,
     /// Outputs.
-    #[serde(default)]
     pub output: OutputSpec,
     /// Monitored quantities (history columns).
-    #[serde(default)]
     pub monitors: Vec<Monitor>,
     /// Health checks.
-    #[serde(default)]
     pub health: Health,
     /// Integrators for `ldpm compare` and how to score them.
-    #[serde(default)]
     pub compare: CompareSpec,
 }
 
@@ -393,17 +384,112 @@ fn some<'de, D: Deserializer<'de>, T: Deserialize<'de>>(d: D) -> Result<Option<T
     T::deserialize(d).map(Some)
 }
 
-/// An error in a scene, located in its file.
+/// What kind of problem a [`SceneError`] reports.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SceneErrorKind {
+    /// The file cannot be read.
+    Read,
+    /// RON syntax, an unknown or missing field, a value of the wrong type or out of range.
+    Syntax,
+    /// A plugin spec: unknown name, bad parameters, or the plugin's own range check.
+    Plugin,
+    /// The material list or a material region.
+    Material,
+    /// A set definition (its selector), or a set name that is not defined.
+    Set,
+    /// A boundary condition or an initial velocity.
+    Boundary,
+    /// A monitor.
+    Monitor,
+    /// The `compare:` block.
+    Compare,
+    /// The `health:` block.
+    Health,
+    /// The mesh cannot be built or is invalid.
+    Mesh,
+}
+
+/// An error in a scene, located in its file: the span is that of the offending value itself.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneError {
     /// The scene file.
     pub file: String,
     /// Line (1-based), 0 when unknown.
     pub line: usize,
-    /// Column (1-based), 0 when unknown.
+    /// Column (1-based, in characters), 0 when unknown.
     pub col: usize,
+    /// Byte range of the offending value in the file, when known.
+    pub span: Option<Span>,
+    /// What kind of problem.
+    pub kind: SceneErrorKind,
     /// What is wrong and what was expected.
     pub message: String,
+}
+
+impl SceneError {
+    /// An error about the value at `span` of `text` (unknown position for `None`).
+    pub fn at(
+        file: &str,
+        text: &str,
+        span: Option<Span>,
+        kind: SceneErrorKind,
+        message: impl Into<String>,
+    ) -> Self {
+        let (line, col) = span
+            .as_ref()
+            .map_or((0, 0), |s| span::line_col(text, s.start));
+        SceneError {
+            file: file.to_string(),
+            line,
+            col,
+            span,
+            kind,
+            message: message.into(),
+        }
+    }
+
+    /// An error about the value at `path` of the scene `text` (see [`span::find`]).
+    pub fn at_path(
+        file: &str,
+        text: &str,
+        path: &[Step],
+        kind: SceneErrorKind,
+        message: impl Into<String>,
+    ) -> Self {
+        SceneError::at(file, text, span::find(text, path), kind, message)
+    }
+
+    /// A RON error of the whole scene text.
+    fn syntax(file: &str, text: &str, e: ron::error::SpannedError) -> Self {
+        let (line, col) = (e.span.start.line, e.span.start.col);
+        SceneError {
+            file: file.to_string(),
+            line,
+            col,
+            span: offset_of(text, line, col).map(|o| o..o),
+            kind: SceneErrorKind::Syntax,
+            message: e.code.to_string(),
+        }
+    }
+}
+
+/// Byte offset of the 1-based (line, column in characters) position in `text`.
+fn offset_of(text: &str, line: usize, col: usize) -> Option<usize> {
+    if line == 0 {
+        return None;
+    }
+    let start = if line == 1 {
+        0
+    } else {
+        text.match_indices('\n').nth(line - 2)?.0 + 1
+    };
+    let rest = &text[start..];
+    let within = rest
+        .char_indices()
+        .map(|(k, _)| k)
+        .chain(std::iter::once(rest.len()))
+        .nth(col.max(1) - 1)?;
+    Some(start + within)
 }
 
 impl fmt::Display for SceneError {
@@ -458,36 +544,6 @@ pub struct ResolvedMonitor {
     pub dof: u8,
 }
 
-/// Line and column (1-based) of the first occurrence of `needle` in `text`.
-/// Occurrences inside `//` comments are skipped; a bare key such as `mesh` is looked up as
-/// `mesh:` first.
-fn locate(text: &str, needle: &str) -> (usize, usize) {
-    let find = |pat: &str| {
-        text.match_indices(pat).map(|(pos, _)| pos).find(|&pos| {
-            let start = text[..pos].rfind('\n').map_or(0, |p| p + 1);
-            !text[start..pos].contains("//")
-        })
-    };
-    let keyed = format!("{needle}:");
-    let hit = if needle
-        .chars()
-        .all(|c| c.is_ascii_alphanumeric() || c == '_')
-    {
-        find(&keyed).or_else(|| find(needle))
-    } else {
-        find(needle)
-    };
-    match hit {
-        Some(pos) => {
-            let before = &text[..pos];
-            let line = before.matches('\n').count() + 1;
-            let col = pos - before.rfind('\n').map_or(0, |p| p + 1) + 1;
-            (line, col)
-        }
-        None => (0, 0),
-    }
-}
-
 /// RON options for scenes and plugin specs: newtype variants unwrapped, so
 /// `CentralDifference(dt: 1e-7)` is the plugin with its fields.
 pub fn ron_options() -> ron::Options {
@@ -495,48 +551,138 @@ pub fn ron_options() -> ron::Options {
         .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES)
 }
 
-/// Parse a plugin spec such as `"Elastic(e0: 30e9)"` on its own.
-pub fn parse_spec<T: ?Sized + crate::registry::Kind>(
+/// Parse a plugin spec such as `"Elastic(e0: 30e9)"` on its own; the error's line and column
+/// are those of `text`.
+pub fn parse_spec<T: ?Sized + Kind>(registry: &Registry, text: &str) -> Result<Spec<T>, SpecError> {
+    registry.parse::<T>(text, &ron_options())
+}
+
+/// The scene file as first read: plugin specs kept as their text, to be built with the
+/// registry once the file parses (same fields, name and messages as [`SceneFile`]).
+#[derive(Deserialize)]
+#[serde(rename = "SceneFile", deny_unknown_fields)]
+struct RawScene<'a> {
+    #[serde(default)]
+    title: String,
+    #[serde(borrow)]
+    mesh: &'a RawValue,
+    #[serde(borrow)]
+    materials: Vec<RawMaterial<'a>>,
+    #[serde(default)]
+    sets: BTreeMap<String, Selector>,
+    #[serde(default)]
+    boundary: Vec<Boundary>,
+    #[serde(default)]
+    initial: Vec<InitialVelocity>,
+    #[serde(borrow)]
+    integrator: &'a RawValue,
+    #[serde(default, borrow, deserialize_with = "some")]
+    splitter: Option<&'a RawValue>,
+    duration: Positive,
+    #[serde(default)]
+    output: OutputSpec,
+    #[serde(default)]
+    monitors: Vec<Monitor>,
+    #[serde(default)]
+    health: Health,
+    #[serde(default)]
+    compare: CompareSpec,
+}
+
+/// A [`MaterialEntry`] as first read.
+#[derive(Deserialize)]
+#[serde(rename = "MaterialEntry", deny_unknown_fields)]
+struct RawMaterial<'a> {
+    #[serde(borrow)]
+    law: &'a RawValue,
+    #[serde(default = "all")]
+    region: Selector,
+    #[serde(default, deserialize_with = "some")]
+    name: Option<String>,
+}
+
+/// Build the plugin spec `raw` (a slice of the scene `text`) with `registry`; errors inside
+/// the spec are placed in the file.
+fn build_spec<T: ?Sized + Kind>(
     registry: &Registry,
     text: &str,
-) -> Result<Spec<T>, String> {
-    with_registry(Arc::new(registry.clone()), || {
-        ron_options()
-            .from_str::<Spec<T>>(text)
-            .map_err(|e| format!("{}:{}: {}", e.span.start.line, e.span.start.col, e.code))
+    file: &str,
+    raw: &RawValue,
+) -> Result<Spec<T>, SceneError> {
+    let ron = raw.trim().get_ron();
+    let offset = span::offset_in(text, ron);
+    parse_spec::<T>(registry, ron).map_err(|e| {
+        let (line, col) = match offset {
+            Some(o) => span::shift(text, o, e.line, e.col),
+            None => (0, 0),
+        };
+        SceneError {
+            file: file.to_string(),
+            line,
+            col,
+            span: offset.map(|o| o..o + ron.len()),
+            kind: SceneErrorKind::Plugin,
+            message: e.message,
+        }
     })
 }
 
 impl Scene {
     /// Parse only (no mesh is built): for syntax and plugin checks.
     pub fn parse(text: &str, file: &str, registry: &Registry) -> Result<SceneFile, SceneError> {
-        with_registry(Arc::new(registry.clone()), || {
-            ron_options()
-                .from_str::<SceneFile>(text)
-                .map_err(|e| SceneError {
-                    file: file.to_string(),
-                    line: e.span.start.line,
-                    col: e.span.start.col,
-                    message: e.code.to_string(),
-                })
+        let raw: RawScene = ron_options()
+            .from_str(text)
+            .map_err(|e| SceneError::syntax(file, text, e))?;
+        let mesh = build_spec(registry, text, file, raw.mesh)?;
+        let mut materials = Vec::with_capacity(raw.materials.len());
+        for m in raw.materials {
+            materials.push(MaterialEntry {
+                law: build_spec(registry, text, file, m.law)?,
+                region: m.region,
+                name: m.name,
+            });
+        }
+        let integrator = build_spec(registry, text, file, raw.integrator)?;
+        let splitter = match raw.splitter {
+            Some(r) => Some(build_spec(registry, text, file, r)?),
+            None => None,
+        };
+        Ok(SceneFile {
+            title: raw.title,
+            mesh,
+            materials,
+            sets: raw.sets,
+            boundary: raw.boundary,
+            initial: raw.initial,
+            integrator,
+            splitter,
+            duration: raw.duration,
+            output: raw.output,
+            monitors: raw.monitors,
+            health: raw.health,
+            compare: raw.compare,
         })
     }
 
     /// Read, parse, check and compile a scene file.
     pub fn load(path: &Path, registry: &Registry) -> Result<Scene, SceneError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
-            file: file.clone(),
-            line: 0,
-            col: 0,
-            message: format!("cannot read scene file: {e}"),
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            SceneError::at(
+                &file,
+                "",
+                None,
+                SceneErrorKind::Read,
+                format!("cannot read scene file: {e}"),
+            )
         })?;
         let scene = Scene::parse(&text, &file, registry)?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Scene::compile(scene, &text, &file, path, &dir)
     }
 
-    /// Check and compile a parsed scene; `text` locates errors.
+    /// Check and compile a parsed scene; `text` is the text it was parsed from (errors are
+    /// located in it).
     pub fn compile(
         scene: SceneFile,
         text: &str,
@@ -558,16 +704,16 @@ impl Scene {
             scene_dir: dir.to_path_buf(),
         };
         let fail = |m: String| {
-            let (line, col) = locate(text, "mesh");
-            SceneError {
-                file: file.to_string(),
-                line,
-                col,
-                message: format!("mesh {}: {m}", scene.mesh.name),
-            }
+            SceneError::at_path(
+                file,
+                text,
+                &[Step::Field("mesh")],
+                SceneErrorKind::Mesh,
+                format!("mesh {}: {m}", scene.mesh.name),
+            )
         };
         let mesh = scene.mesh.value.build(&ctx).map_err(fail)?;
-        mesh.validate().map_err(fail)?;
+        mesh.validate().map_err(|e| fail(e.to_string()))?;
         Ok(mesh)
     }
 
@@ -580,38 +726,38 @@ impl Scene {
         path: &Path,
         dir: &Path,
     ) -> Result<Scene, SceneError> {
-        let err = |needle: &str, message: String| {
-            let (line, col) = locate(text, needle);
-            SceneError {
-                file: file.to_string(),
-                line,
-                col,
-                message,
-            }
+        use SceneErrorKind as K;
+        use Step::{Field, Index, Key, Value};
+        let err = |path: &[Step], kind: SceneErrorKind, message: String| {
+            SceneError::at_path(file, text, path, kind, message)
         };
         if scene.materials.is_empty() {
             return Err(err(
-                "materials",
+                &[Field("materials")],
+                K::Material,
                 "materials: expected at least one material".into(),
             ));
         }
         for (name, sel) in &scene.sets {
+            let at = [Field("sets"), Value(name)];
             sel.validate()
-                .map_err(|m| err(&format!("\"{name}\""), format!("set '{name}': {m}")))?;
+                .map_err(|m| err(&at, K::Set, format!("set '{name}': {m}")))?;
             if matches!(sel, Selector::Set(_)) {
                 return Err(err(
-                    &format!("\"{name}\""),
+                    &at,
+                    K::Set,
                     format!("set '{name}': Set(...) cannot define a set"),
                 ));
             }
         }
-        let known = |s: &str| -> Result<(), SceneError> {
+        let known = |s: &str, at: &[Step]| -> Result<(), SceneError> {
             if scene.sets.contains_key(s) {
                 Ok(())
             } else {
                 let names: Vec<&str> = scene.sets.keys().map(String::as_str).collect();
                 Err(err(
-                    &format!("\"{s}\""),
+                    at,
+                    K::Set,
                     format!(
                         "unknown set '{s}', expected one of: {}",
                         if names.is_empty() {
@@ -623,52 +769,62 @@ impl Scene {
                 ))
             }
         };
-        for b in &scene.boundary {
+        for (i, b) in scene.boundary.iter().enumerate() {
+            let at = |f| [Field("boundary"), Index(i), Field(f)];
             match b {
                 Boundary::Fixed { set, dofs } => {
-                    known(set)?;
+                    known(set, &at("set"))?;
                     if dofs.is_empty() {
                         return Err(err(
-                            "Fixed",
+                            &at("dofs"),
+                            K::Boundary,
                             "Fixed: expected at least one DOF in dofs".into(),
                         ));
                     }
                 }
-                Boundary::Velocity { set, .. } | Boundary::Force { set, .. } => known(set)?,
+                Boundary::Velocity { set, .. } | Boundary::Force { set, .. } => {
+                    known(set, &at("set"))?
+                }
             }
         }
-        for m in &scene.monitors {
-            known(m.parts().1)?;
+        for (i, m) in scene.monitors.iter().enumerate() {
+            known(m.parts().1, &[Field("monitors"), Index(i), Field("set")])?;
         }
-        for iv in &scene.initial {
-            known(&iv.set)?;
+        for (i, iv) in scene.initial.iter().enumerate() {
+            known(&iv.set, &[Field("initial"), Index(i), Field("set")])?;
         }
         for name in scene.compare.analytic.keys() {
             if !scene.monitors.iter().any(|m| m.parts().0 == name) {
                 return Err(err(
-                    &format!("\"{name}\""),
+                    &[Field("compare"), Field("analytic"), Key(name)],
+                    K::Compare,
                     format!("compare.analytic names '{name}', which is not a monitor"),
                 ));
             }
         }
-        for m in &scene.materials {
+        for (i, m) in scene.materials.iter().enumerate() {
+            let at = [Field("materials"), Index(i), Field("region")];
             if let Selector::Set(s) = &m.region {
-                known(s)?;
+                known(s, &at)?;
             }
-            m.region.validate().map_err(|e| err("region", e))?;
+            m.region
+                .validate()
+                .map_err(|e| err(&at, K::Material, e.to_string()))?;
         }
         let mut names = std::collections::BTreeSet::new();
-        for m in &scene.monitors {
+        for (i, m) in scene.monitors.iter().enumerate() {
             if !names.insert(m.parts().0.to_string()) {
                 return Err(err(
-                    &format!("\"{}\"", m.parts().0),
+                    &[Field("monitors"), Index(i), Field("name")],
+                    K::Monitor,
                     format!("monitor name '{}' is used twice", m.parts().0),
                 ));
             }
         }
         if !(scene.health.energy_growth_tol > 0.0) {
             return Err(err(
-                "energy_growth_tol",
+                &[Field("health"), Field("energy_growth_tol")],
+                K::Health,
                 format!(
                     "energy_growth_tol must be > 0, got {}",
                     scene.health.energy_growth_tol
@@ -677,7 +833,8 @@ impl Scene {
         }
         if !(scene.health.max_energy_ratio > 1.0) {
             return Err(err(
-                "max_energy_ratio",
+                &[Field("health"), Field("max_energy_ratio")],
+                K::Health,
                 format!(
                     "max_energy_ratio must be > 1, got {}",
                     scene.health.max_energy_ratio
@@ -686,8 +843,13 @@ impl Scene {
         }
         let mesh = match mesh {
             Some(m) => {
-                m.validate()
-                    .map_err(|m| err("mesh", format!("mesh {}: {m}", scene.mesh.name)))?;
+                m.validate().map_err(|e| {
+                    err(
+                        &[Field("mesh")],
+                        K::Mesh,
+                        format!("mesh {}: {e}", scene.mesh.name),
+                    )
+                })?;
                 m
             }
             None => Scene::build_mesh(&scene, text, file, dir)?,
@@ -695,12 +857,14 @@ impl Scene {
         // Resolve sets.
         let mut sets = BTreeMap::new();
         for (name, sel) in &scene.sets {
+            let at = [Field("sets"), Value(name)];
             let ids = sel
                 .select(&mesh.particles.position)
-                .map_err(|m| err(&format!("\"{name}\""), format!("set '{name}': {m}")))?;
+                .map_err(|m| err(&at, K::Set, format!("set '{name}': {m}")))?;
             if ids.is_empty() {
                 return Err(err(
-                    &format!("\"{name}\""),
+                    &at,
+                    K::Set,
                     format!("set '{name}' is empty: no particle lies in {sel:?}"),
                 ));
             }
@@ -715,12 +879,23 @@ impl Scene {
             })
             .collect();
         let dofs = mesh.dofs;
-        let mut model = build::model(mesh, &assign, &sets).map_err(|m| err("materials", m))?;
+        let mut model = build::model(mesh, &assign, &sets).map_err(|e| {
+            let (at, kind) = match e {
+                BuildError::Mesh(_) | BuildError::ZeroVolumeTet { .. } => (Field("mesh"), K::Mesh),
+                _ => (Field("materials"), K::Material),
+            };
+            err(&[at], kind, e.to_string())
+        })?;
         // Boundary conditions.
-        let check_dof = |d: Dof, what: &str| -> Result<(), SceneError> {
+        let check_dof = |d: Dof, what: &str, at: &[Step]| -> Result<(), SceneError> {
             if dofs == DofKind::Translational && d.index() >= 3 {
                 Err(err(
-                    d.name(),
+                    at,
+                    if what == "monitor" {
+                        K::Monitor
+                    } else {
+                        K::Boundary
+                    },
                     format!(
                         "{what}: DOF {} is a rotation but the mesh carries translations only",
                         d.name()
@@ -731,14 +906,15 @@ impl Scene {
             }
         };
         let mut prescribed: BTreeMap<(u32, u8), &'static str> = BTreeMap::new();
-        for b in &scene.boundary {
+        for (i, b) in scene.boundary.iter().enumerate() {
             match b {
                 Boundary::Fixed { set, dofs: ds } => {
-                    for &d in ds {
-                        check_dof(d, "Fixed")?;
+                    for (k, &d) in ds.iter().enumerate() {
+                        let at = [Field("boundary"), Index(i), Field("dofs"), Index(k)];
+                        check_dof(d, "Fixed", &at)?;
                         for &p in &sets[set] {
                             add_constraint(&mut model, &mut prescribed, p, d, Motion::Fixed)
-                                .map_err(|m| err(&format!("\"{set}\""), m))?;
+                                .map_err(|m| err(&at, K::Boundary, m))?;
                         }
                     }
                 }
@@ -748,14 +924,15 @@ impl Scene {
                     value,
                     ramp,
                 } => {
-                    check_dof(*dof, "Velocity")?;
+                    let at = [Field("boundary"), Index(i), Field("dof")];
+                    check_dof(*dof, "Velocity", &at)?;
                     let r = Ramp {
                         value: *value,
                         ramp: ramp.0,
                     };
                     for &p in &sets[set] {
                         add_constraint(&mut model, &mut prescribed, p, *dof, Motion::Velocity(r))
-                            .map_err(|m| err(&format!("\"{set}\""), m))?;
+                            .map_err(|m| err(&at, K::Boundary, m))?;
                     }
                 }
                 Boundary::Force {
@@ -764,7 +941,7 @@ impl Scene {
                     value,
                     ramp,
                 } => {
-                    check_dof(*dof, "Force")?;
+                    check_dof(*dof, "Force", &[Field("boundary"), Index(i), Field("dof")])?;
                     let ids = &sets[set];
                     let share = *value / ids.len() as f64;
                     for &p in ids {
@@ -780,16 +957,20 @@ impl Scene {
                 }
             }
         }
-        for iv in &scene.initial {
-            check_dof(iv.dof, "initial velocity")?;
+        for (i, iv) in scene.initial.iter().enumerate() {
+            check_dof(
+                iv.dof,
+                "initial velocity",
+                &[Field("initial"), Index(i), Field("dof")],
+            )?;
             for &p in &sets[&iv.set] {
                 model.initial_velocity.push((p, iv.dof.index(), iv.value));
             }
         }
         let mut monitors = Vec::new();
-        for m in &scene.monitors {
+        for (i, m) in scene.monitors.iter().enumerate() {
             let (name, set, dof) = m.parts();
-            check_dof(dof, "monitor")?;
+            check_dof(dof, "monitor", &[Field("monitors"), Index(i), Field("dof")])?;
             let kind = match m {
                 Monitor::Reaction { .. } => MonitorKind::Reaction,
                 Monitor::Displacement { .. } => MonitorKind::Displacement,
@@ -801,7 +982,8 @@ impl Scene {
                     .any(|&p| prescribed.contains_key(&(p, dof.index())))
             {
                 return Err(err(
-                    &format!("\"{name}\""),
+                    &[Field("monitors"), Index(i), Field("name")],
+                    K::Monitor,
                     format!(
                         "monitor '{name}': set '{set}' has no prescribed {} DOF, so it has no reaction",
                         dof.name()

@@ -56,6 +56,54 @@ pub enum Selector {
     Set(String),
 }
 
+/// What is wrong with a [`Selector`], or with what it selects.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SetError {
+    /// A `Box` whose lower corner exceeds its upper corner along some axis.
+    #[error("Box min {min:?} exceeds max {max:?}")]
+    BoxInverted {
+        /// Lower corner [m].
+        min: [f64; 3],
+        /// Upper corner [m].
+        max: [f64; 3],
+    },
+    /// A `Plane` with a zero normal.
+    #[error("Plane normal must be non-zero")]
+    PlaneNormalZero,
+    /// A `Plane` with a negative tolerance.
+    #[error("Plane tol must be >= 0 m, got {tol}")]
+    PlaneTolNegative {
+        /// The tolerance given [m].
+        tol: f64,
+    },
+    /// A `Sphere` with a radius ≤ 0.
+    #[error("Sphere radius must be > 0 m, got {radius}")]
+    SphereRadius {
+        /// The radius given [m].
+        radius: f64,
+    },
+    /// A `Cylinder` with a zero axis.
+    #[error("Cylinder axis must be non-zero")]
+    CylinderAxisZero,
+    /// A `Cylinder` with a radius or length ≤ 0.
+    #[error("Cylinder radius and length must be > 0 m")]
+    CylinderSize,
+    /// An `Ids` entry beyond the last particle.
+    #[error("particle id {id} is out of range: the mesh has {particles} particles")]
+    IdOutOfRange {
+        /// The id given.
+        id: u32,
+        /// Number of particles of the mesh.
+        particles: usize,
+    },
+    /// `Set("name")` used where particles are selected (it only names a material region).
+    #[error("Set(\"{name}\") can only be used as a material region")]
+    SetOutsideRegion {
+        /// The set named.
+        name: String,
+    },
+}
+
 fn default_tol() -> f64 {
     1e-9
 }
@@ -89,22 +137,25 @@ impl Selector {
         }
     }
 
-    /// Check the parameters; the message says what is wrong.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check the parameters.
+    pub fn validate(&self) -> Result<(), SetError> {
         match self {
             Selector::Box { min, max } if (0..3).any(|k| min[k] > max[k]) => {
-                return Err(format!("Box min {min:?} exceeds max {max:?}"));
+                return Err(SetError::BoxInverted {
+                    min: *min,
+                    max: *max,
+                });
             }
             Selector::Plane { normal, tol, .. } => {
                 if DVec3::from(*normal).length() == 0.0 {
-                    return Err("Plane normal must be non-zero".into());
+                    return Err(SetError::PlaneNormalZero);
                 }
                 if *tol < 0.0 {
-                    return Err(format!("Plane tol must be >= 0 m, got {tol}"));
+                    return Err(SetError::PlaneTolNegative { tol: *tol });
                 }
             }
             Selector::Sphere { radius, .. } if *radius <= 0.0 => {
-                return Err(format!("Sphere radius must be > 0 m, got {radius}"));
+                return Err(SetError::SphereRadius { radius: *radius });
             }
             Selector::Cylinder {
                 axis,
@@ -113,10 +164,10 @@ impl Selector {
                 ..
             } => {
                 if DVec3::from(*axis).length() == 0.0 {
-                    return Err("Cylinder axis must be non-zero".into());
+                    return Err(SetError::CylinderAxisZero);
                 }
                 if *radius <= 0.0 || *length <= 0.0 {
-                    return Err("Cylinder radius and length must be > 0 m".into());
+                    return Err(SetError::CylinderSize);
                 }
             }
             _ => {}
@@ -125,23 +176,21 @@ impl Selector {
     }
 
     /// The particles of `positions` this selector picks (sorted ids).
-    pub fn select(&self, positions: &[DVec3]) -> Result<Vec<u32>, String> {
+    pub fn select(&self, positions: &[DVec3]) -> Result<Vec<u32>, SetError> {
         match self {
             Selector::Ids(ids) => {
                 let mut v = ids.clone();
                 v.sort_unstable();
                 v.dedup();
                 if let Some(&bad) = v.iter().find(|&&p| p as usize >= positions.len()) {
-                    return Err(format!(
-                        "particle id {bad} is out of range: the mesh has {} particles",
-                        positions.len()
-                    ));
+                    return Err(SetError::IdOutOfRange {
+                        id: bad,
+                        particles: positions.len(),
+                    });
                 }
                 Ok(v)
             }
-            Selector::Set(name) => Err(format!(
-                "Set(\"{name}\") can only be used as a material region"
-            )),
+            Selector::Set(name) => Err(SetError::SetOutsideRegion { name: name.clone() }),
             _ => Ok((0..positions.len() as u32)
                 .filter(|&p| self.contains(positions[p as usize]))
                 .collect()),

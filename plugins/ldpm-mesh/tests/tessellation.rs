@@ -251,11 +251,8 @@ fn registered_names() {
     );
     // Through the scene path: a `Spec<dyn MeshSource>` read from RON (with the scene's
     // unwrap_variant_newtypes extension) builds a valid mesh.
-    let reg = std::sync::Arc::new(r);
-    let opts = ron::Options::default()
-        .with_default_extension(ron::extensions::Extensions::UNWRAP_VARIANT_NEWTYPES);
-    let spec: ldpm_engine::registry::Spec<dyn ldpm_engine::mesh::MeshSource> =
-        ldpm_engine::registry::with_registry(reg.clone(), || opts.from_str(DOGBONE_EXAMPLE))
+    let spec =
+        ldpm_engine::scenario::parse_spec::<dyn ldpm_engine::mesh::MeshSource>(&r, DOGBONE_EXAMPLE)
             .unwrap();
     assert_eq!(spec.name, "Ldpm");
     let m = spec
@@ -265,8 +262,8 @@ fn registered_names() {
     assert!(m.particles.len() > 1000);
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data");
     let text = "ChronoImport(dir: \"chrono-cube50\", mode: Retessellate)";
-    let spec: ldpm_engine::registry::Spec<dyn ldpm_engine::mesh::MeshSource> =
-        ldpm_engine::registry::with_registry(reg, || opts.from_str(text)).unwrap();
+    let spec =
+        ldpm_engine::scenario::parse_spec::<dyn ldpm_engine::mesh::MeshSource>(&r, text).unwrap();
     let m = spec
         .value
         .build(&ldpm_engine::mesh::MeshContext { scene_dir: dir })
