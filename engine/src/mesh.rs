@@ -362,3 +362,66 @@ pub trait MeshSource: Send + Sync {
     /// Build the mesh. Errors are plain messages; the caller adds the scene context.
     fn build(&self, ctx: &MeshContext) -> Result<MeshData, String>;
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pair() -> MeshData {
+        let mut m = MeshData::new(DofKind::Translational);
+        for x in [0.0, 1.0] {
+            m.particles.position.push(DVec3::new(x, 0.0, 0.0));
+            m.particles.radius.push(0.1);
+            m.particles.volume.push(0.5);
+            m.particles.inertia.push(DVec3::ONE);
+        }
+        m.facets.push(0, 1, DVec3::new(0.5, 0.0, 0.0), 1.0, NO_TET);
+        m
+    }
+
+    #[test]
+    fn validate_names_the_first_problem_as_a_typed_error() {
+        assert_eq!(pair().validate(), Ok(()));
+        let mut m = pair();
+        m.particles.volume[1] = -0.25;
+        let e = m.validate().unwrap_err();
+        assert_eq!(
+            e,
+            MeshError::ParticleVolume {
+                particle: 1,
+                volume: -0.25
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "particle 1 has a non-positive volume -0.25 m³ (mass would be negative or zero)"
+        );
+        let mut m = pair();
+        m.facets.area[0] = 0.0;
+        assert_eq!(
+            m.validate().unwrap_err().to_string(),
+            "facet 0 (particles 0-1) has a non-positive area 0 m²"
+        );
+        let mut m = pair();
+        m.facets.j[0] = 7;
+        assert_eq!(
+            m.validate().unwrap_err(),
+            MeshError::FacetParticle {
+                facet: 0,
+                particle: 7,
+                particles: 2
+            }
+        );
+        let mut m = pair();
+        m.dofs = DofKind::Full;
+        m.particles.inertia[0] = DVec3::new(1.0, 0.0, 1.0);
+        assert_eq!(
+            m.validate().unwrap_err().to_string(),
+            "particle 0 has a non-positive rotational inertia [1.0, 0.0, 1.0] m⁵"
+        );
+        assert_eq!(
+            MeshData::new(DofKind::Full).validate(),
+            Err(MeshError::NoParticles)
+        );
+    }
+}

@@ -485,3 +485,98 @@ macro_rules! register_mesh_source {
         $crate::__inventory::submit! { $crate::mesh_source_registration!($name, $ty) }
     };
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{DofKind, MeshContext, MeshData, MeshSource};
+    use crate::scenario::parse_spec;
+
+    /// A mesh source of `n` particles on a line (only its parameters matter here).
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Dots {
+        n: usize,
+        #[serde(default)]
+        gap: f64,
+    }
+
+    impl Plugin for Dots {
+        const SUMMARY: &'static str = "dots";
+        const PARAMS: &'static [ParamDoc] = &[];
+        fn validate(&self) -> Result<(), String> {
+            if self.n == 0 {
+                return Err("n must be > 0, got 0".into());
+            }
+            Ok(())
+        }
+    }
+
+    impl MeshSource for Dots {
+        fn build(&self, _: &MeshContext) -> Result<MeshData, String> {
+            let _ = self.gap;
+            Ok(MeshData::new(DofKind::Translational))
+        }
+    }
+
+    fn registry() -> Registry {
+        let mut r = Registry::empty();
+        r.add(crate::mesh_source_registration!("Dots", Dots))
+            .unwrap();
+        r
+    }
+
+    fn err(text: &str) -> String {
+        parse_spec::<dyn MeshSource>(&registry(), text)
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn a_spec_builds_with_the_registry_passed_in() {
+        let s = parse_spec::<dyn MeshSource>(&registry(), "Dots(n: 3, gap: 0.5)").unwrap();
+        assert_eq!(s.name, "Dots");
+        assert_eq!(format!("{s:?}"), "Spec(Dots)");
+        // The same text with an empty registry: nothing ambient is consulted.
+        let e = parse_spec::<dyn MeshSource>(&Registry::empty(), "Dots(n: 3)").unwrap_err();
+        assert_eq!(
+            e,
+            SpecError {
+                line: 1,
+                col: 1,
+                message: "unknown mesh source 'Dots', expected one of: ".into()
+            }
+        );
+    }
+
+    #[test]
+    fn spec_errors_have_their_line_and_column() {
+        assert_eq!(
+            err("Dot(n: 3)"),
+            "1:1: unknown mesh source 'Dot', expected one of: Dots"
+        );
+        assert_eq!(
+            err("Dots(n: 3,\n     gaps: 1.0)"),
+            "2:6: Unexpected field named `gaps`, expected either `n` or `gap` instead"
+        );
+        assert_eq!(err("Dots(n: 0)"), "1:10: n must be > 0, got 0");
+        assert_eq!(err("Dots(gap: 1.0)"), "1:14: Unexpected missing field named `n`");
+        assert_eq!(err("Dots(n: 1) x"), "1:11: Non-whitespace trailing characters");
+    }
+
+    #[test]
+    fn a_name_registered_twice_is_a_typed_error() {
+        let mut r = registry();
+        let e = r
+            .add(crate::mesh_source_registration!("Dots", Dots))
+            .unwrap_err();
+        assert_eq!(
+            e,
+            RegistryError::Duplicate {
+                kind: PluginKind::MeshSource,
+                name: "Dots"
+            }
+        );
+        assert_eq!(e.to_string(), "mesh source 'Dots' is registered twice");
+    }
+}

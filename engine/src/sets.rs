@@ -197,3 +197,49 @@ impl Selector {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn selector_errors_are_typed_with_their_messages() {
+        let e = Selector::Sphere {
+            centre: [0.0; 3],
+            radius: -1.0,
+        }
+        .validate()
+        .unwrap_err();
+        assert_eq!(e, SetError::SphereRadius { radius: -1.0 });
+        assert_eq!(e.to_string(), "Sphere radius must be > 0 m, got -1");
+        let e = Selector::Box {
+            min: [0.0, 1.0, 0.0],
+            max: [1.0, 0.0, 1.0],
+        }
+        .validate()
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "Box min [0.0, 1.0, 0.0] exceeds max [1.0, 0.0, 1.0]"
+        );
+        let x = [DVec3::ZERO, DVec3::X];
+        let e = Selector::Ids(vec![1, 2]).select(&x).unwrap_err();
+        assert_eq!(
+            e,
+            SetError::IdOutOfRange {
+                id: 2,
+                particles: 2
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            "particle id 2 is out of range: the mesh has 2 particles"
+        );
+        let e = Selector::Set("core".into()).select(&x).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "Set(\"core\") can only be used as a material region"
+        );
+        assert_eq!(Selector::Ids(vec![1, 0, 1]).select(&x), Ok(vec![0, 1]));
+    }
+}
