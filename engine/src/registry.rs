@@ -560,8 +560,14 @@ mod tests {
             "2:6: Unexpected field named `gaps`, expected either `n` or `gap` instead"
         );
         assert_eq!(err("Dots(n: 0)"), "1:10: n must be > 0, got 0");
-        assert_eq!(err("Dots(gap: 1.0)"), "1:14: Unexpected missing field named `n`");
-        assert_eq!(err("Dots(n: 1) x"), "1:11: Non-whitespace trailing characters");
+        assert_eq!(
+            err("Dots(gap: 1.0)"),
+            "1:14: Unexpected missing field named `n`"
+        );
+        assert_eq!(
+            err("Dots(n: 1) x"),
+            "1:11: Non-whitespace trailing characters"
+        );
     }
 
     #[test]

@@ -738,6 +738,19 @@ impl Scene {
                 "materials: expected at least one material".into(),
             ));
         }
+        // A map keeps the last of repeated keys; a set defined twice is an error.
+        let defined = span::keys(text, &[Field("sets")]);
+        for (k, (name, at)) in defined.iter().enumerate() {
+            if defined[..k].iter().any(|(n, _)| n == name) {
+                return Err(SceneError::at(
+                    file,
+                    text,
+                    Some(at.clone()),
+                    K::Set,
+                    format!("set '{name}' is defined twice"),
+                ));
+            }
+        }
         for (name, sel) in &scene.sets {
             let at = [Field("sets"), Value(name)];
             sel.validate()

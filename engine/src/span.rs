@@ -88,6 +88,42 @@ fn trim(text: &str) -> Option<&str> {
     offset_in(text, ron).map(|_| ron)
 }
 
+/// The keys of the `{ "key": value }` map at `path` in `text`, in the order written (repeats
+/// included), each with its span; empty when there is no such map.
+pub fn keys(text: &str, path: &[Step]) -> Vec<(String, Span)> {
+    struct Keys;
+    impl<'de> Visitor<'de> for Keys {
+        type Value = Vec<&'de RawValue>;
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            write!(f, "a map")
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+            let mut v = Vec::new();
+            while let Some(k) = map.next_key::<&'de RawValue>()? {
+                map.next_value::<IgnoredAny>()?;
+                v.push(k);
+            }
+            Ok(v)
+        }
+    }
+    let Some(at) = find(text, path) else {
+        return Vec::new();
+    };
+    let Ok(mut d) =
+        ron::Deserializer::from_str_with_options(&text[at], &crate::scenario::ron_options())
+    else {
+        return Vec::new();
+    };
+    d.deserialize_any(Keys)
+        .unwrap_or_default()
+        .into_iter()
+        .filter_map(|k| {
+            let name = ron::from_str::<String>(k.trim().get_ron()).ok()?;
+            Some((name, raw_span(text, k)?))
+        })
+        .collect()
+}
+
 /// The part of `text` (a RON value) that `step` names.
 fn child<'a>(text: &'a str, step: Step) -> Option<&'a str> {
     let mut d =
@@ -240,6 +276,22 @@ mod tests {
             (6, 47, "RX")
         );
         assert_eq!(at(&[Field("title")]), (2, 12, "\"mesh: left RX_end\""));
+    }
+
+    #[test]
+    fn map_keys_in_order_with_their_spans() {
+        let text = "(sets: {\"a\": All, /* \"b\" */ \"b\": All, \"a\": Ids([1])})";
+        let k = keys(text, &[Step::Field("sets")]);
+        let k: Vec<(&str, &str)> = k
+            .iter()
+            .map(|(n, s)| (n.as_str(), &text[s.clone()]))
+            .collect();
+        assert_eq!(k, [("a", "\"a\""), ("b", "\"b\""), ("a", "\"a\"")]);
+        assert_eq!(
+            find(text, &[Step::Field("sets"), Step::Key("a")]),
+            Some(8..11)
+        );
+        assert!(keys(text, &[Step::Field("mesh")]).is_empty());
     }
 
     #[test]
