@@ -163,13 +163,13 @@ fn zero_area_and_zero_length_facets_are_clear_errors() {
         .unwrap();
     assert_eq!(
         e.1,
-        "scenarios/extreme/zero-area.ron:3:5: mesh Import: scenarios/extreme/zero-area.mesh: facet 1 (particles 1-2) has a non-positive area 0 m²"
+        "scenarios/extreme/zero-area.ron:3:11: mesh Import: scenarios/extreme/zero-area.mesh: facet 1 (particles 1-2) has a non-positive area 0 m²"
     );
     let e = prepare(Path::new("scenarios/extreme/zero-length.ron"), &reg)
         .err()
         .unwrap();
     assert_eq!(
         e.1,
-        "scenarios/extreme/zero-length.ron:3:5: mesh Import: scenarios/extreme/zero-length.mesh: facet 1 has zero length: particles 1 and 2 coincide"
+        "scenarios/extreme/zero-length.ron:3:11: mesh Import: scenarios/extreme/zero-length.mesh: facet 1 has zero length: particles 1 and 2 coincide"
     );
 }
