@@ -24,7 +24,7 @@ pub struct MaterialAssign {
 
 /// Why a model cannot be built from a mesh and a material assignment.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum BuildError {
+pub enum ModelError {
     /// The mesh fails [`MeshData::validate`].
     #[error(transparent)]
     Mesh(#[from] MeshError),
@@ -60,10 +60,10 @@ pub fn model(
     mesh: MeshData,
     assign: &[MaterialAssign],
     sets: &BTreeMap<String, Vec<u32>>,
-) -> Result<Model, BuildError> {
+) -> Result<Model, ModelError> {
     mesh.validate()?;
     if assign.is_empty() {
-        return Err(BuildError::NoMaterial);
+        return Err(ModelError::NoMaterial);
     }
     let np = mesh.particles.len();
     let nf = mesh.facets.len();
@@ -75,7 +75,7 @@ pub fn model(
             Selector::Set(name) => {
                 let ids = sets
                     .get(name)
-                    .ok_or_else(|| BuildError::UnknownRegionSet { name: name.clone() })?;
+                    .ok_or_else(|| ModelError::UnknownRegionSet { name: name.clone() })?;
                 let mut m = vec![false; np];
                 for &p in ids {
                     m[p as usize] = true;
@@ -98,7 +98,7 @@ pub fn model(
     for k in 0..nf {
         let (i, j) = (mesh.facets.i[k], mesh.facets.j[k]);
         fmat[k] = pick(mesh.facets.centroid[k], &[i, j]).ok_or_else(|| {
-            BuildError::FacetWithoutMaterial {
+            ModelError::FacetWithoutMaterial {
                 facet: k,
                 centroid: mesh.facets.centroid[k].to_array(),
             }
@@ -194,7 +194,7 @@ pub fn model(
         })
         .collect::<Vec<_>>();
     if let Some(k) = tet_volume.iter().position(|v| v.abs() < 1e-300) {
-        return Err(BuildError::ZeroVolumeTet { tet: k });
+        return Err(ModelError::ZeroVolumeTet { tet: k });
     }
     Ok(Model {
         dofs: mesh.dofs,
@@ -221,7 +221,7 @@ pub fn single_material(
     mesh: MeshData,
     name: &str,
     kernel: Arc<dyn MaterialKernel>,
-) -> Result<Model, BuildError> {
+) -> Result<Model, ModelError> {
     model(
         mesh,
         &[MaterialAssign {

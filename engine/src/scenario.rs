@@ -19,7 +19,7 @@
 //! ([`crate::span::find`]), whatever else the file contains; errors inside a plugin spec are
 //! placed in the file from the spec's own position.
 
-use crate::build::{self, BuildError, MaterialAssign};
+use crate::build::{self, MaterialAssign, ModelError};
 use crate::integrator::{Integrator, SubdomainSplitter};
 use crate::material::MaterialKernel;
 use crate::mesh::{DofKind, MeshContext, MeshSource};
@@ -418,7 +418,8 @@ pub struct SceneError {
     pub line: usize,
     /// Column (1-based, in characters), 0 when unknown.
     pub col: usize,
-    /// Byte range of the offending value in the file, when known.
+    /// Byte range of the offending value in the file, when known (for an error inside a
+    /// plugin spec, the whole spec; `line` and `col` then give RON's position inside it).
     pub span: Option<Span>,
     /// What kind of problem.
     pub kind: SceneErrorKind,
@@ -693,7 +694,8 @@ impl Scene {
         Scene::compile_with_mesh(scene, None, text, file, path, dir)
     }
 
-    /// Build the mesh a parsed scene names (relative paths resolve against `dir`).
+    /// Build the mesh a parsed scene names (relative paths resolve against `dir`); `text` is
+    /// the text the scene was parsed from (errors are located in it).
     pub fn build_mesh(
         scene: &SceneFile,
         text: &str,
@@ -894,7 +896,7 @@ impl Scene {
         let dofs = mesh.dofs;
         let mut model = build::model(mesh, &assign, &sets).map_err(|e| {
             let (at, kind) = match e {
-                BuildError::Mesh(_) | BuildError::ZeroVolumeTet { .. } => (Field("mesh"), K::Mesh),
+                ModelError::Mesh(_) | ModelError::ZeroVolumeTet { .. } => (Field("mesh"), K::Mesh),
                 _ => (Field("materials"), K::Material),
             };
             err(&[at], kind, e.to_string())
