@@ -1,6 +1,7 @@
 //! The `ldpm` program as a library: the registry of every plugin linked into this build, and
 //! the commands (`check`, `run`, `list`) as functions, so tests drive exactly what the CLI does.
 
+pub mod cli;
 pub mod compare;
 
 use ldpm_engine::integrator::Partition;

@@ -1,4 +1,6 @@
-//! `ldpm bench`: the performance figures of DESIGN §9, measured.
+//! `ldpm-bench` (was `ldpm bench`): the performance figures of DESIGN §9, measured. Its own
+//! crate and binary, so that the product binary `ldpm` carries neither this harness nor the
+//! counting global allocator ([`CountingAlloc`], installed by `ldpm-bench`'s `main.rs`).
 //!
 //! 1. **Force kernels.** On a 10⁵-particle LDPM mesh (default `Ldpm(shape: Box(size: 0.153 m
 //!    cube), d_min: 2 mm, d_max: 4 mm)`: about 1.05·10⁵ particles, 6.7·10⁶ facets), for each
@@ -37,7 +39,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Counts heap allocations (installed as the binary's global allocator).
+/// Counts heap allocations (installed as the global allocator of the `ldpm-bench` binary; a
+/// program that does not install it reads 0 from [`allocations`]).
 pub struct CountingAlloc;
 
 static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
@@ -75,7 +78,7 @@ pub const DEFAULT_MATERIALS: [&str; 3] = [
     "Polymer()",
 ];
 
-/// Arguments of `ldpm bench`.
+/// Arguments of `ldpm-bench` (the same as `ldpm bench` took).
 #[derive(clap::Args, Debug, Default)]
 pub struct BenchArgs {
     /// Mesh source spec (default: a 10⁵-particle LDPM box; with --quick about 10⁴).
@@ -260,7 +263,7 @@ pub struct GcResult {
     pub fraction_of_ideal_repeats: Vec<f64>,
 }
 
-/// Everything `ldpm bench` measured.
+/// Everything `ldpm-bench` measured.
 #[derive(Debug, Serialize, Default)]
 pub struct BenchReport {
     /// Logical CPUs of the machine.

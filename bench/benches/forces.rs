@@ -1,7 +1,7 @@
-//! `cargo bench --bench forces [-- MESH_SPEC]`: facet updates per second of
+//! `cargo bench -p ldpm-bench --bench forces [-- MESH_SPEC]`: facet updates per second of
 //! `Domain::internal_forces` (the fused strain → law → force chunk kernel and the fixed-order
 //! per-particle sum) for Elastic, DamageLattice and Polymer, with 1 and 2 threads, and the
-//! check that both give the same bits. A short version of `ldpm bench --quick` (which also
+//! check that both give the same bits. A short version of `ldpm-bench --quick` (which also
 //! counts allocations and measures the multi-time-step speedup); default mesh: an LDPM box of
 //! about 1.4·10⁴ particles and 7.8·10⁵ facets.
 

@@ -1,0 +1,230 @@
+//! The whole `ldpm` command line as a library function, [`main`].
+//!
+//! The product binary's `main.rs` is one call to it, and so is the `main.rs` of a researcher's
+//! own crate: a program that depends on `ldpm` and links its own plugin crate (`use my_plugin
+//! as _;`) gets every command with that plugin registered, because the registry is built from
+//! every plugin linked into the program ([`crate::registry`]). See the README, "Write your own
+//! plugin", and `examples/plugin-example`.
+//!
+//! Exit codes: 0 success; 1 a command failed (bad scene, refused scene, failed run, I/O);
+//! 2 the program could not start (thread count, plugin registry) or `ldpm facet` failed; clap's
+//! own usage errors exit with 2 as well.
+
+pub mod facet;
+
+use crate::{check_text, list_text, prepare, run_file, summary_text};
+use anyhow::Context as _;
+use clap::{Parser, Subcommand};
+use ldpm_engine::registry::Registry;
+use ldpm_engine::run::{RunOptions, Status};
+use std::ffi::OsString;
+use std::fmt::{Debug, Display};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// The command line of `ldpm`.
+#[derive(Parser, Debug)]
+#[command(
+    name = "ldpm",
+    version,
+    about = "Explicit dynamics of Lattice Discrete Particle Models with multi-time-step integration"
+)]
+pub struct Cli {
+    /// Worker threads for force assembly (default: all cores). Results are the same bits for any count.
+    #[arg(long, global = true)]
+    pub threads: Option<usize>,
+    /// The command.
+    #[command(subcommand)]
+    pub cmd: Cmd,
+}
+
+/// The commands of `ldpm`.
+#[derive(Subcommand, Debug)]
+pub enum Cmd {
+    /// Run a scene: writes the history, snapshots and (with --summary) a JSON summary.
+    Run {
+        /// Scene file (.ron).
+        scene: PathBuf,
+        /// Write the JSON run summary here.
+        #[arg(long)]
+        summary: Option<PathBuf>,
+        /// Output folder (default: the scene's output.dir, else out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Check a scene without running it: what will be built, stable steps, memory.
+    Check {
+        /// Scene file (.ron).
+        scene: PathBuf,
+    },
+    /// List every registered plugin with its parameters.
+    List,
+    /// Build a scene's mesh, write it (ldpm format and VTU) and print its statistics.
+    Mesh {
+        /// Scene file (.ron).
+        scene: PathBuf,
+        /// Output folder (default: out/<scene name>/mesh).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Drive one facet along a strain path: stress-strain curve, peak stress, dissipated energy.
+    Facet(facet::FacetArgs),
+    /// Run a scene with several integrators; score each by error against a reference and run time.
+    Compare(crate::compare::CompareArgs),
+}
+
+/// A command that did not succeed: what went wrong and the process exit code.
+#[derive(Debug)]
+pub struct Failure {
+    /// What went wrong, printed as `error: {error:#}` (with its context); `None` when the
+    /// command has already reported on stderr (a failed run prints its summary there).
+    pub error: Option<anyhow::Error>,
+    /// Exit code of the process (1 or 2).
+    pub code: u8,
+}
+
+impl Failure {
+    /// A failure with `message` and exit `code`.
+    pub fn new(message: impl Display + Debug + Send + Sync + 'static, code: u8) -> Self {
+        Failure {
+            error: Some(anyhow::Error::msg(message)),
+            code,
+        }
+    }
+}
+
+/// Turn the error of a command (a `String` or a typed error) into a [`Failure`] with an exit code.
+trait ExitWith<T> {
+    fn exit_with(self, code: u8) -> Result<T, Failure>;
+}
+
+impl<T, E: Display + Debug + Send + Sync + 'static> ExitWith<T> for Result<T, E> {
+    fn exit_with(self, code: u8) -> Result<T, Failure> {
+        // `msg` keeps the error's own text (not its `source` chain): messages stay as they are.
+        self.map_err(|e| Failure::new(e, code))
+    }
+}
+
+/// The `ldpm` program: parse the process arguments, build the registry of every plugin linked
+/// into this program, run the command; print its output and any error; return the exit code.
+pub fn main() -> ExitCode {
+    main_from(std::env::args_os())
+}
+
+/// [`main`] with the given arguments (the first is the program name).
+pub fn main_from<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = Cli::parse_from(args);
+    match start(&cli).and_then(|reg| execute(cli.cmd, &reg)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => report(f),
+    }
+}
+
+/// [`main`] with a registry built by the caller (e.g. [`crate::registry`] plus plugins added
+/// with `Registry::add`) instead of every plugin linked in.
+pub fn main_with_registry(reg: &Registry) -> ExitCode {
+    let cli = Cli::parse();
+    match start_threads(cli.threads).and_then(|()| execute(cli.cmd, reg)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => report(f),
+    }
+}
+
+fn report(f: Failure) -> ExitCode {
+    if let Some(e) = f.error {
+        eprintln!("error: {e:#}");
+    }
+    ExitCode::from(f.code)
+}
+
+/// Set the thread count and build the registry of every linked plugin.
+fn start(cli: &Cli) -> Result<Registry, Failure> {
+    start_threads(cli.threads)?;
+    crate::registry()
+        .map_err(anyhow::Error::msg)
+        .context("plugin registry")
+        .map_err(|e| Failure {
+            error: Some(e),
+            code: 2,
+        })
+}
+
+fn start_threads(threads: Option<usize>) -> Result<(), Failure> {
+    if let Some(n) = threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .with_context(|| format!("cannot set {n} threads"))
+            .map_err(|e| Failure {
+                error: Some(e),
+                code: 2,
+            })?;
+    }
+    Ok(())
+}
+
+/// Run one command with `reg`: its output on stdout, its report of a failed run on stderr.
+pub fn execute(cmd: Cmd, reg: &Registry) -> Result<(), Failure> {
+    match cmd {
+        Cmd::Mesh { scene, out } => {
+            let stem = scene
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let out = out.unwrap_or_else(|| PathBuf::from("out").join(stem).join("mesh"));
+            let text = crate::mesh_command(&scene, reg, &out).exit_with(1)?;
+            print!("{text}");
+        }
+        Cmd::Facet(a) => facet::run(&a, reg).exit_with(2)?,
+        Cmd::Compare(args) => {
+            let text = crate::compare::command(&args, reg).exit_with(1)?;
+            print!("{text}");
+        }
+        Cmd::List => print!("{}", list_text(reg)),
+        Cmd::Check { scene } => {
+            let p = prepare(&scene, reg).map_err(|(_, msg)| msg).exit_with(1)?;
+            print!("{}", check_text(&p));
+            if p.refusal().is_some() {
+                return Err(Failure::new(
+                    format!(
+                        "ldpm run would refuse this scene: {}",
+                        p.problems.join("; ")
+                    ),
+                    1,
+                ));
+            }
+        }
+        Cmd::Run {
+            scene,
+            summary,
+            out,
+        } => {
+            let opts = RunOptions {
+                out_dir: out,
+                progress: true,
+                ..Default::default()
+            };
+            let s = run_file(&scene, reg, &opts);
+            if let Some(path) = summary {
+                let text = serde_json::to_string_pretty(&s).expect("summary serialises");
+                if let Err(e) = std::fs::write(&path, text) {
+                    // Reported, but the run's own status decides the exit code.
+                    eprintln!("error: {}: cannot write summary: {e}", path.display());
+                }
+            }
+            if s.status != Status::Completed {
+                eprint!("{}", summary_text(&s));
+                return Err(Failure {
+                    error: None,
+                    code: 1,
+                });
+            }
+            print!("{}", summary_text(&s));
+        }
+    }
+    Ok(())
+}
