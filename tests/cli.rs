@@ -285,3 +285,39 @@ fn check_warns_when_a_subdomain_step_leaves_less_than_5_percent_margin() {
         "{s}"
     );
 }
+
+#[test]
+fn the_product_binary_links_no_researcher_plugin() {
+    // The root's tests link examples/plugin-example, the `ldpm` binary does not: its scene
+    // stops with the located "unknown material" message (it runs through the example's own
+    // binary, examples/plugin-example/tests/binary.rs).
+    let out = ldpm()
+        .args(["check", "tests/scenarios/good/plugin_example.ron"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.starts_with("error: tests/scenarios/good/plugin_example.ron:4:"),
+        "{err}"
+    );
+    assert!(err.contains("unknown material 'BilinearSpring'"), "{err}");
+    let list = ldpm().arg("list").output().unwrap();
+    let s = String::from_utf8_lossy(&list.stdout);
+    assert!(
+        s.contains("  Elastic — ") && !s.contains("BilinearSpring"),
+        "{s}"
+    );
+}
+
+#[test]
+fn the_product_binary_has_no_bench_command() {
+    // The benchmark harness and its counting allocator are the `ldpm-bench` binary's.
+    let out = ldpm().args(["bench", "--quick"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unrecognized subcommand 'bench'"), "{err}");
+    let help = ldpm().arg("--help").output().unwrap();
+    let h = String::from_utf8_lossy(&help.stdout);
+    assert!(h.contains("compare") && !h.contains("bench"), "{h}");
+}
