@@ -39,6 +39,15 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
+// Where this harness uses the integrator API (to adapt to `IntegratorSpec` + `Stepper`):
+// - `force_stats`: `Integrator::parts()` (each part's domain `force_stats()`);
+// - `gc_speedup`: the parsed spec's `fine_step()`; in `prepared_for` the parsed scene's
+//   `integrator` replaced by a `parse_spec::<dyn Integrator>` (the CD run), then
+//   `Scene::compile_with_mesh` and `run::prepare`; `Prepared::integrator.macro_step()` and
+//   `.advance(t)` in the timed loop (inside `pool.install`), `parts()` through `parts_of`;
+//   `run::run` inside `pool.install` for `--gc-run-loop`;
+// - `kernels` uses no integrator (`Domain::internal_forces` on a pool).
+
 /// Counts heap allocations (installed as the global allocator of the `ldpm-bench` binary; a
 /// program that does not install it reads 0 from [`allocations`]).
 pub struct CountingAlloc;
