@@ -321,3 +321,74 @@ fn the_product_binary_has_no_bench_command() {
     let h = String::from_utf8_lossy(&help.stdout);
     assert!(h.contains("compare") && !h.contains("bench"), "{h}");
 }
+
+#[test]
+fn the_cli_as_a_library_gives_each_failure_its_exit_code_and_message() {
+    use clap::Parser;
+    use ldpm::cli::{execute, Cli, Failure};
+    use ldpm_engine::registry::Registry;
+    fn fail(args: &[&str], reg: &Registry) -> Failure {
+        let cli = Cli::try_parse_from(args).unwrap();
+        execute(cli.cmd, reg).unwrap_err()
+    }
+    fn message(f: &Failure) -> String {
+        format!("{:#}", f.error.as_ref().expect("a message"))
+    }
+    let reg = ldpm::registry().unwrap();
+    let f = fail(
+        &["ldpm", "check", "tests/scenarios/bad/unknown_set.ron"],
+        &reg,
+    );
+    assert_eq!(f.code, 1);
+    assert_eq!(
+        message(&f),
+        "tests/scenarios/bad/unknown_set.ron:6:27: unknown set 'lefft', expected one of: left"
+    );
+    // `ldpm facet` fails with 2, as it always has.
+    let f = fail(
+        &[
+            "ldpm",
+            "facet",
+            "--material",
+            "Elastik()",
+            "--path",
+            "tension",
+            "--max-strain",
+            "1e-3",
+        ],
+        &reg,
+    );
+    assert_eq!(f.code, 2);
+    assert!(
+        message(&f).starts_with("--material 'Elastik()': 1:1-1:7: unknown material 'Elastik'"),
+        "{}",
+        message(&f)
+    );
+    // A failed run has printed its report on stderr already: no further message.
+    let out = std::env::temp_dir().join("ldpm-cli-lib-run");
+    let f = fail(
+        &[
+            "ldpm",
+            "run",
+            "tests/scenarios/bad/unknown_set.ron",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &reg,
+    );
+    assert_eq!(f.code, 1);
+    assert!(f.error.is_none(), "{f:?}");
+    // A registry built by hand is the only one the commands see.
+    let f = fail(
+        &["ldpm", "check", "scenarios/bar-wave.ron"],
+        &Registry::empty(),
+    );
+    assert_eq!(f.code, 1);
+    assert!(
+        message(&f).contains("unknown mesh source 'Chain'"),
+        "{}",
+        message(&f)
+    );
+    let cli = Cli::try_parse_from(["ldpm", "check", "scenarios/bar-wave.ron"]).unwrap();
+    assert!(execute(cli.cmd, &reg).is_ok());
+}

@@ -127,7 +127,16 @@ where
 /// [`main`] with a registry built by the caller (e.g. [`crate::registry`] plus plugins added
 /// with `Registry::add`) instead of every plugin linked in.
 pub fn main_with_registry(reg: &Registry) -> ExitCode {
-    let cli = Cli::parse();
+    main_with_registry_from(reg, std::env::args_os())
+}
+
+/// [`main_with_registry`] with the given arguments (the first is the program name).
+pub fn main_with_registry_from<I, T>(reg: &Registry, args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = Cli::parse_from(args);
     match start_threads(cli.threads).and_then(|()| execute(cli.cmd, reg)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => report(f),

@@ -8,7 +8,7 @@
 //! - `cargo test -p ldpm-plugin-example --test readme -- --ignored` follows the steps: it writes
 //!   the blocks to a new crate beside a link named `ldpm` to this workspace and runs the
 //!   README's `cargo run --release -- run scene.ron` there (offline, a full release build of
-//!   ldpm in its own target folder: several minutes the first time).
+//!   ldpm in its own target folder under the temporary folder: several minutes the first time).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -142,8 +142,9 @@ fn the_readme_shows_every_file_of_the_example_crate() {
 #[cfg(unix)]
 fn the_readme_steps_give_a_program_that_runs_the_scene() {
     let readme = std::fs::read_to_string(workspace().join("README.md")).unwrap();
-    // Step 1: a new crate beside the ldpm checkout (here a link to this workspace).
-    let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("readme-plugin");
+    // Step 1: a new crate beside the ldpm checkout (here a link to this workspace), outside
+    // the workspace's folder (cargo would take it for a member).
+    let root = std::env::temp_dir().join("ldpm-readme-plugin");
     let krate = root.join("ldpm-plugin-example");
     let _ = std::fs::remove_dir_all(&krate);
     std::fs::create_dir_all(krate.join("src")).unwrap();
