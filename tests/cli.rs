@@ -360,7 +360,8 @@ fn the_cli_as_a_library_gives_each_failure_its_exit_code_and_message() {
     );
     assert_eq!(f.code, 2);
     assert!(
-        message(&f).starts_with("--material 'Elastik()': 1:1-1:7: unknown material 'Elastik'"),
+        message(&f).starts_with("--material 'Elastik()': ")
+            && message(&f).contains("unknown material 'Elastik', expected one of: "),
         "{}",
         message(&f)
     );
