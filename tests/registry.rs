@@ -35,7 +35,7 @@ fn builtin_names_are_exactly_these() {
     );
     assert_eq!(
         r.names::<dyn SubdomainSplitter>(),
-        ["ByMaterial", "ByStableStep", "Region", "Single"]
+        ["ByMaterial", "ByStableStep", "Region", "Single", "Zones"]
     );
 }
 

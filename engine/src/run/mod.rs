@@ -229,6 +229,7 @@ fn start_summary(prep: &Prepared) -> Summary {
         s.stable_steps.insert(c.name.clone(), c.stable.dt);
     }
     s.levels = prep.levels();
+    s.plan_levels = prep.plan.facet_counts();
     s.speedup_ideal = LevelSummary::speedup_ideal(&s.levels);
     s.facets_closed_over_tets = prep.closed_over_tets;
     s

@@ -131,8 +131,11 @@ pub struct Summary {
     pub monitors: BTreeMap<String, MonitorStats>,
     /// Guaranteed stable step of each part, by part name [s].
     pub stable_steps: BTreeMap<String, f64>,
-    /// The time levels, finest first.
+    /// The time levels the stepper built, finest first.
     pub levels: Vec<LevelSummary>,
+    /// Facets on each level of the splitter's plan (after the tet closure), finest first; an
+    /// integrator may run fewer levels than its plan has (central difference runs one).
+    pub plan_levels: Vec<usize>,
     /// Facets moved to a finer level so that no tet is split across levels
     /// ([`plan::SplitPlan::close_over_tets`]).
     pub facets_closed_over_tets: usize,
@@ -176,6 +179,7 @@ impl Summary {
             monitors: BTreeMap::new(),
             stable_steps: BTreeMap::new(),
             levels: Vec::new(),
+            plan_levels: Vec::new(),
             facets_closed_over_tets: 0,
             speedup_ideal: 1.0,
             diagnostics: BTreeMap::new(),

@@ -6,6 +6,9 @@
 //!   (`Region(shape: Box(min: (0, 0, 0.05), max: (0.03, 0.03, 0.1)))`).
 //! - "ByStableStep": facets with a particle whose guaranteed local stable step is below a
 //!   threshold go to S (`ByStableStep(threshold: 2e-7)`); suggests the ratio m.
+//! - "Zones": any number of levels by shape: a facet whose centroid lies in zone k (the first
+//!   that holds it) runs on level k, the rest on the coarsest level
+//!   (`Zones(zones: [Sphere(...), Box(...)])` gives three levels).
 //! - "ByMaterial": facets of the named materials go to S (`ByMaterial(materials: ["Polymer"])`,
 //!   or by position in the scene's material list, `ByMaterial(indices: [1])`).
 //!
@@ -355,7 +358,130 @@ impl SubdomainSplitter for ByMaterial {
     }
 }
 
+ldpm_engine::plugin_params! {
+    /// Levels by shape: facets in `zones[k]` (the first zone holding the facet's centroid; for
+    /// `Ids`/`Set`, both its particles) run on level k, the others on level `zones.len()`. The
+    /// plan's stable step of each level is the smallest guaranteed local step of the particles
+    /// that only that level's facets touch.
+    #[summary = "any number of levels by shape: facets in zone k run on level k (0 = finest), the rest on the coarsest"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug)]
+    pub struct Zones {
+        /// the zones of levels 0, 1, ...: Box, Sphere, Cylinder, Plane, All, Ids or Set
+        pub zones: Vec<Selector>, unit "m";
+        /// step ratio suggested between level k and k+1, one per pair of levels (empty: none)
+        pub ratios: Vec<usize> = [], unit "-";
+    }
+}
+
+impl Zones {
+    fn check(&self) -> Result<(), String> {
+        if self.zones.is_empty() {
+            return Err("zones: give at least one zone (one zone makes two levels)".into());
+        }
+        if self.zones.len() + 1 > ldpm_engine::plan::MAX_LEVELS {
+            return Err(format!(
+                "zones: {} zones make {} levels, more than the {} a plan may have",
+                self.zones.len(),
+                self.zones.len() + 1,
+                ldpm_engine::plan::MAX_LEVELS
+            ));
+        }
+        for (k, z) in self.zones.iter().enumerate() {
+            z.validate().map_err(|e| format!("zones[{k}]: {e}"))?;
+        }
+        if !self.ratios.is_empty() && self.ratios.len() != self.zones.len() {
+            return Err(format!(
+                "ratios: {} levels need {} ratios (or none), got {}",
+                self.zones.len() + 1,
+                self.zones.len(),
+                self.ratios.len()
+            ));
+        }
+        if let Some(k) = self.ratios.iter().position(|&r| r == 0) {
+            return Err(format!("ratios[{k}] must be an integer >= 1, got 0"));
+        }
+        Ok(())
+    }
+}
+
+impl SubdomainSplitter for Zones {
+    fn split(&self, model: &Model, _ctx: &SplitContext) -> Result<SplitPlan, String> {
+        let np = model.n_particles();
+        let members = self
+            .zones
+            .iter()
+            .enumerate()
+            .map(|(k, z)| member_mask(z, model, np).map_err(|e| format!("zones[{k}]: {e}")))
+            .collect::<Result<Vec<_>, _>>()?;
+        let f = &model.facets;
+        let coarsest = self.zones.len() as u8;
+        let facet_level: Vec<u8> = (0..f.len())
+            .map(|k| {
+                (0..self.zones.len())
+                    .find(|&z| match &members[z] {
+                        Some(m) => m[f.i[k] as usize] && m[f.j[k] as usize],
+                        None => self.zones[z].contains(f.centroid[k]),
+                    })
+                    .map_or(coarsest, |z| z as u8)
+            })
+            .collect();
+        let n_levels = self.zones.len() + 1;
+        let mut plan = SplitPlan {
+            facet_level,
+            n_levels,
+            ratios: if self.ratios.is_empty() {
+                vec![None; n_levels - 1]
+            } else {
+                self.ratios.iter().map(|&r| Some(r)).collect()
+            },
+            stable_steps: vec![f64::NAN; n_levels],
+        };
+        let levels = validate(model, &plan)?;
+        let steps = stability::local_steps(&Domain::whole(model));
+        plan.stable_steps = levels
+            .iter()
+            .map(|l| {
+                l.particles
+                    .iter()
+                    .filter(|&&q| l.interface.binary_search(&q).is_err())
+                    .map(|&q| steps[q as usize])
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        Ok(plan)
+    }
+}
+
+/// For `Ids` and `Set` selectors (which select particles, not points), the particles they
+/// select; `None` for shapes.
+fn member_mask(sel: &Selector, model: &Model, np: usize) -> Result<Option<Vec<bool>>, String> {
+    let ids: &[u32] = match sel {
+        Selector::Ids(ids) => ids,
+        Selector::Set(name) => model.sets.get(name).ok_or_else(|| {
+            let names: Vec<&str> = model.sets.keys().map(String::as_str).collect();
+            format!(
+                "unknown set '{name}', expected one of: {}",
+                if names.is_empty() {
+                    "(no sets defined)".into()
+                } else {
+                    names.join(", ")
+                }
+            )
+        })?,
+        _ => return Ok(None),
+    };
+    let mut m = vec![false; np];
+    for &p in ids {
+        *m.get_mut(p as usize).ok_or_else(|| {
+            format!("particle id {p} is out of range: the mesh has {np} particles")
+        })? = true;
+    }
+    Ok(Some(m))
+}
+
 ldpm_engine::register_splitter!("Single", Single);
+ldpm_engine::register_splitter!("Zones", Zones);
 ldpm_engine::register_splitter!("Region", Region);
 ldpm_engine::register_splitter!("ByStableStep", ByStableStep);
 ldpm_engine::register_splitter!("ByMaterial", ByMaterial);

@@ -1,0 +1,243 @@
+//! Split plans with more than two levels, before any integrator runs more than two: a
+//! three-level plan (the `Zones` splitter, or built by hand) goes through `ldpm check` and the
+//! run summary; central difference accepts it and says it runs one level, Gravouil–Combescure
+//! refuses it with a message naming the levels.
+
+use ldpm_engine::exec::Exec;
+use ldpm_engine::plan::{SplitContext, SplitPlan};
+use ldpm_engine::run::{self, RunOptions, Status};
+use ldpm_engine::scenario::Scene;
+use std::path::Path;
+use std::process::Command;
+
+/// A polymer prism with a fine slab at mid-height inside a medium one, the rest coarse.
+fn text(integrator: &str) -> String {
+    format!(
+        r#"(
+    title: "three levels",
+    mesh: Ldpm(shape: Box(size: (0.02, 0.02, 0.04)), d_min: 0.003, d_max: 0.005, seed: 5),
+    materials: [(law: Polymer())],
+    sets: {{
+        "bottom": Box(min: (-1, -1, -1), max: (1, 1, 0.0005)),
+        "top": Box(min: (-1, -1, 0.0395), max: (1, 1, 1)),
+    }},
+    boundary: [
+        Fixed(set: "bottom", dofs: [X, Y, Z, RX, RY, RZ]),
+        Velocity(set: "top", dof: Z, value: -1.0, ramp: 2e-6),
+    ],
+    integrator: {integrator},
+    splitter: Zones(zones: [
+        Box(min: (-1, -1, 0.018), max: (1, 1, 0.022)),
+        Box(min: (-1, -1, 0.010), max: (1, 1, 0.030)),
+    ], ratios: [2, 3]),
+    duration: 2e-6,
+    monitors: [Reaction(name: "F_top", set: "top", dof: Z)],
+)"#
+    )
+}
+
+fn scene(integrator: &str) -> Scene {
+    let text = text(integrator);
+    let reg = ldpm::registry().unwrap();
+    let file = Scene::parse(&text, "<levels>", &reg).unwrap_or_else(|e| panic!("{e}"));
+    Scene::compile(
+        file,
+        &text,
+        "<levels>",
+        Path::new("levels.ron"),
+        Path::new("tests"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn write_scene(name: &str, integrator: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("ldpm-levels-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text(integrator)).unwrap();
+    path
+}
+
+#[test]
+fn zones_give_three_levels_closed_over_tets() {
+    let sc = scene("CentralDifference(dt: 1e-7)");
+    let split = sc.file.splitter.as_ref().unwrap();
+    let raw = split
+        .value
+        .split(&sc.model, &SplitContext { dt: 1e-7 })
+        .unwrap();
+    assert_eq!(raw.n_levels, 3);
+    assert_eq!(raw.ratios, vec![Some(2), Some(3)]);
+    let counts = raw.facet_counts();
+    assert!(counts.iter().all(|&c| c > 0), "{counts:?}");
+    // Level k holds exactly the facets whose centroid is in zone k and in no finer zone.
+    let f = &sc.model.facets;
+    for (k, &l) in raw.facet_level.iter().enumerate() {
+        let z = f.centroid[k].z;
+        let expect = if (0.018..=0.022).contains(&z) {
+            0
+        } else if (0.010..=0.030).contains(&z) {
+            1
+        } else {
+            2
+        };
+        assert_eq!(l, expect, "facet {k} at z = {z}");
+    }
+    // The closure puts every tet on the finest level of its facets, and only moves facets to
+    // finer levels.
+    let mut closed = raw.clone();
+    let moved = closed.close_over_tets(&sc.model);
+    assert!(moved > 0, "the slabs cut tets");
+    let mut tet_level = vec![u8::MAX; sc.model.tets.len()];
+    for (k, &t) in f.tet.iter().enumerate() {
+        assert!(closed.facet_level[k] <= raw.facet_level[k]);
+        let tl = &mut tet_level[t as usize];
+        assert!(
+            *tl == u8::MAX || *tl == closed.facet_level[k],
+            "tet {t} split"
+        );
+        *tl = closed.facet_level[k];
+    }
+    let changed = (0..f.len())
+        .filter(|&k| closed.facet_level[k] != raw.facet_level[k])
+        .count();
+    assert_eq!(changed, moved);
+    assert_eq!(closed.clone().close_over_tets(&sc.model), 0, "idempotent");
+    // Levels: every particle on a level; interface particles on more than one.
+    let levels = closed.levels(&sc.model).unwrap();
+    assert_eq!(levels.len(), 3);
+    let placed: usize = levels.iter().map(|l| l.facets.len()).sum();
+    assert_eq!(placed, f.len());
+    assert!(!levels[0].interface.is_empty() && !levels[1].interface.is_empty());
+}
+
+#[test]
+fn central_difference_accepts_a_three_level_plan_and_runs_one_level() {
+    let prep = run::prepare(scene("CentralDifference(dt: 1e-7)"), &Exec::Current)
+        .unwrap_or_else(|e| panic!("{}", e.1));
+    assert_eq!(prep.plan.n_levels, 3);
+    let text = ldpm::check_text(&prep);
+    assert!(
+        text.contains("splitter: Zones: 3 level(s) in its plan, 1 built"),
+        "{text}"
+    );
+    assert!(
+        text.contains("one domain at dt = 1.0000e-7 s; the splitter's 3 levels are not used"),
+        "{text}"
+    );
+    let plan_facets = prep.plan.facet_counts();
+    let s = run::run(
+        prep,
+        &RunOptions {
+            no_files: true,
+            ..Default::default()
+        },
+        &Exec::Current,
+    );
+    assert_eq!(s.status, Status::Completed, "{}", s.message);
+    assert_eq!(s.plan_levels, plan_facets);
+    assert_eq!(s.levels.len(), 1);
+    assert_eq!(s.levels[0].facets, plan_facets.iter().sum::<usize>());
+    assert_eq!(s.speedup_ideal, 1.0);
+    let json = serde_json::to_value(&s).unwrap();
+    assert_eq!(json["plan_levels"].as_array().unwrap().len(), 3);
+    assert_eq!(json["levels"][0]["dt"], 1e-7);
+}
+
+#[test]
+fn gravouil_combescure_refuses_a_three_level_plan_with_a_clear_message() {
+    let e = run::prepare(
+        scene("GravouilCombescure(dt: 1e-7, ratio: 2)"),
+        &Exec::Current,
+    )
+    .err()
+    .expect("refused");
+    assert_eq!(e.0, Status::Error);
+    assert_eq!(
+        e.1,
+        "integrator GravouilCombescure: the splitter's plan has 3 levels but GravouilCombescure runs at most 2; give it a splitter with two levels (Region, ByStableStep, ByMaterial)"
+    );
+}
+
+#[test]
+fn a_hand_built_plan_is_checked_against_the_model() {
+    let sc = scene("CentralDifference(dt: 1e-7)");
+    let nf = sc.model.facets.len();
+    let bad = SplitPlan {
+        facet_level: vec![3; nf],
+        n_levels: 3,
+        ratios: vec![None; 2],
+        stable_steps: vec![f64::NAN; 3],
+    };
+    assert_eq!(
+        bad.validate(&sc.model).unwrap_err().to_string(),
+        "facet 0 is on level 3 but the plan has 3 levels"
+    );
+    let short = SplitPlan {
+        facet_level: vec![0; 5],
+        ..bad.clone()
+    };
+    assert_eq!(
+        short.validate(&sc.model).unwrap_err().to_string(),
+        format!("the splitter assigned 5 facets but the model has {nf}")
+    );
+    let shape = SplitPlan {
+        facet_level: vec![0; nf],
+        ratios: vec![None],
+        ..bad
+    };
+    assert_eq!(
+        shape.validate(&sc.model).unwrap_err().to_string(),
+        "a plan with 3 levels needs 2 ratios and 3 stable steps, got 1 and 3"
+    );
+}
+
+#[test]
+fn ldpm_check_and_run_report_the_three_level_plan() {
+    let cd = write_scene("cd.ron", "CentralDifference(dt: 1e-7)");
+    let out = Command::new(env!("CARGO_BIN_EXE_ldpm"))
+        .arg("check")
+        .arg(&cd)
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{s}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(s.contains("3 level(s) in its plan, 1 built"), "{s}");
+    assert!(s.contains("plan: facets per level "), "{s}");
+    assert!(s.contains("suggested ratios 2, 3"), "{s}");
+    let summary = cd.with_extension("json");
+    let out = Command::new(env!("CARGO_BIN_EXE_ldpm"))
+        .arg("run")
+        .arg(&cd)
+        .arg("--summary")
+        .arg(&summary)
+        .arg("--out")
+        .arg(cd.with_extension("out"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    assert_eq!(j["plan_levels"].as_array().unwrap().len(), 3);
+    assert_eq!(j["levels"].as_array().unwrap().len(), 1);
+    let gc = write_scene("gc.ron", "GravouilCombescure(dt: 1e-7, ratio: 2)");
+    let out = Command::new(env!("CARGO_BIN_EXE_ldpm"))
+        .arg("check")
+        .arg(&gc)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("the splitter's plan has 3 levels but GravouilCombescure runs at most 2"),
+        "{err}"
+    );
+}
