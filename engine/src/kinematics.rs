@@ -4,7 +4,7 @@
 //! r = x_c − x the lever arm from the node to the centroid. Facet strains are the jump in the
 //! facet frame over the edge length: ε_N = n·⟦u⟧/ℓ, ε_M = m·⟦u⟧/ℓ, ε_L = l·⟦u⟧/ℓ.
 
-use crate::model::FacetSlice;
+use crate::model::facets::FacetSlice;
 use glam::DVec3;
 
 /// Read the translation of particle `p` from a DOF vector with `N` values per particle.

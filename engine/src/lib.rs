@@ -18,6 +18,7 @@
 //! - [`run`]: the time loop, health checks, outputs and run summary.
 //! - [`output`]: CSV history, VTU/PVD snapshots, JSON summary.
 //! - [`registry`]: plugins by name.
+//! - [`rng`], [`morton`]: the seeded random generators and the Morton (Z-order) key.
 
 // Index loops are the clearest form of the numerical kernels, and `!(x > 0.0)` is how a range
 // check rejects NaN as well.
@@ -32,8 +33,10 @@ pub mod material;
 pub mod material_check;
 pub mod mesh;
 pub mod model;
+pub mod morton;
 pub mod output;
 pub mod registry;
+pub mod rng;
 pub mod run;
 pub mod scenario;
 pub mod sets;

@@ -9,7 +9,7 @@
 //! is one dynamic call per chunk of facets, never one per facet.
 
 use crate::kinematics::{facet_strain, jump_at, strain_of_jump};
-use crate::model::FacetSlice;
+use crate::model::facets::FacetSlice;
 
 /// Elastic stiffnesses of a facet law [Pa], used for stable-step estimates.
 #[derive(Clone, Copy, Debug, PartialEq)]

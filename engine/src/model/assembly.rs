@@ -1,0 +1,411 @@
+//! The force-assembly layout of a domain: facets in Morton order inside each material range,
+//! cut into chunks, with per-chunk particle *slots* ([`Assembly`]).
+
+use super::facets::{FacetSet, MaterialRange};
+use crate::material::{Chunk, MaterialKernel};
+use crate::morton::{morton_key, MORTON_MAX};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Most facets per assembly chunk.
+pub const MAX_CHUNK: usize = 4096;
+/// Fewest facets per assembly chunk.
+pub const MIN_CHUNK: usize = 256;
+/// Chunks a domain is cut into at least, while chunks stay above [`MIN_CHUNK`] (load balance
+/// of small domains, such as the S part of a multi-time-step run).
+const MIN_CHUNKS: usize = 48;
+/// Below this many facets, force assembly runs on the calling thread (same chunks, same bits).
+pub const PARALLEL_MIN_FACETS: usize = 16 * 1024;
+
+/// Facets per assembly chunk of a domain of `nf` facets: [`MAX_CHUNK`] on the serial path
+/// (below [`PARALLEL_MIN_FACETS`]), else a power of two in [`MIN_CHUNK`]..=[`MAX_CHUNK`] giving
+/// at least [`MIN_CHUNKS`] chunks where it can. A function of the domain alone — never of the
+/// thread count — so the summation order is fixed.
+pub fn chunk_len(nf: usize) -> usize {
+    if nf < PARALLEL_MIN_FACETS {
+        // The serial path: long chunks, fewest slots.
+        return MAX_CHUNK;
+    }
+    (nf / MIN_CHUNKS)
+        .next_power_of_two()
+        .clamp(MIN_CHUNK, MAX_CHUNK)
+}
+/// Particles per parallel task of the final per-particle sum.
+const PARTICLE_BLOCK: usize = 1024;
+
+/// The chunks of one material range in an [`Assembly`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RangeChunks {
+    /// Index of the range's first chunk.
+    pub first_chunk: usize,
+    /// Number of chunks (⌈facets / chunk⌉).
+    pub chunks: usize,
+    /// Slot stride of the range's chunks (the most slots any of them uses).
+    pub pad: usize,
+    /// Slot index of the range's first slot.
+    pub slot_base: usize,
+}
+
+/// The force-assembly layout of a domain (DESIGN §9).
+///
+/// Facets are sorted along a space-filling (Morton) curve inside each material range and cut
+/// into chunks of [`chunk_len`] facets (at most [`MAX_CHUNK`]). The particles a chunk touches are its *slots*, numbered in
+/// the order first seen; each facet stores its two slot numbers. A force evaluation then
+/// 1. gathers the slots' DOFs from `u` into a small per-chunk buffer,
+/// 2. runs the fused material kernel over the chunk (strain → law → force), accumulating the
+///    facet forces into the chunk's slots ([`MaterialKernel::update_chunk`]),
+/// 3. sums, for every particle, its slots over the chunks in chunk order.
+///
+/// Chunks are independent (run in parallel), and every sum has a fixed order (facet order in
+/// a chunk, chunk order across chunks), so the result is the same bits for any thread count;
+/// no atomics, no per-thread buffers. A facet carries 4 bytes of slot numbers instead of a
+/// force record, and a particle appears in only a few chunks, so the final sum is cheap.
+#[derive(Clone, Debug, Default)]
+pub struct Assembly {
+    /// Facets per chunk ([`chunk_len`] of the domain's facet count).
+    pub chunk: usize,
+    /// Per facet: the slots of its particles i and j in its chunk.
+    pub slots: Vec<[u16; 2]>,
+    /// Per material range of the domain, in the same order.
+    pub ranges: Vec<RangeChunks>,
+    /// Per slot (chunks padded to their range's `pad`): the local particle, `u32::MAX` for
+    /// padding.
+    pub slot_particle: Vec<u32>,
+    /// Slots used by each chunk.
+    pub chunk_slots: Vec<u32>,
+    /// Particle → its slots, ascending (CSR): start of each particle's entries, length n + 1.
+    pub part_offsets: Vec<u32>,
+    /// Slot indices of each particle, ascending (the fixed summation order).
+    pub part_slots: Vec<u32>,
+    /// Scratch: the slots' DOFs (`ndof` values per slot).
+    slot_u: Vec<f64>,
+    /// Scratch: the slots' forces (`ndof` values per slot).
+    slot_f: Vec<f64>,
+}
+
+impl Assembly {
+    /// The layout of `facets` (local particle ids, `np` particles) cut along `ranges`.
+    pub(crate) fn build(
+        np: usize,
+        ndof: usize,
+        facets: &FacetSet,
+        ranges: &[MaterialRange],
+    ) -> Self {
+        let nf = facets.len();
+        let chunk = chunk_len(nf);
+        let mut slots = vec![[0u16; 2]; nf];
+        let mut mark = vec![u32::MAX; np];
+        let mut slot_of = vec![0u16; np];
+        let mut flat: Vec<u32> = Vec::with_capacity(nf / 4 + 16);
+        let mut flat_start = vec![0usize];
+        let mut chunk_slots = Vec::new();
+        let mut range_chunks = Vec::with_capacity(ranges.len());
+        let mut cid = 0u32;
+        for r in ranges {
+            let first = cid as usize;
+            let mut pad = 0;
+            let mut a = r.start;
+            while a < r.end {
+                let b = (a + chunk).min(r.end);
+                let base = flat.len();
+                for (k, sl) in slots.iter_mut().enumerate().take(b).skip(a) {
+                    for (side, p) in [facets.i[k], facets.j[k]].into_iter().enumerate() {
+                        let p = p as usize;
+                        if mark[p] != cid {
+                            mark[p] = cid;
+                            slot_of[p] = (flat.len() - base) as u16;
+                            flat.push(p as u32);
+                        }
+                        sl[side] = slot_of[p];
+                    }
+                }
+                let used = flat.len() - base;
+                chunk_slots.push(used as u32);
+                flat_start.push(flat.len());
+                pad = pad.max(used);
+                cid += 1;
+                a = b;
+            }
+            range_chunks.push(RangeChunks {
+                first_chunk: first,
+                chunks: cid as usize - first,
+                pad,
+                slot_base: 0,
+            });
+        }
+        let mut total = 0;
+        for rc in &mut range_chunks {
+            rc.slot_base = total;
+            total += rc.chunks * rc.pad;
+        }
+        let mut slot_particle = vec![u32::MAX; total];
+        for rc in &range_chunks {
+            for c in 0..rc.chunks {
+                let cc = rc.first_chunk + c;
+                let src = &flat[flat_start[cc]..flat_start[cc + 1]];
+                let at = rc.slot_base + c * rc.pad;
+                slot_particle[at..at + src.len()].copy_from_slice(src);
+            }
+        }
+        let mut count = vec![0u32; np + 1];
+        for &p in slot_particle.iter().filter(|&&p| p != u32::MAX) {
+            count[p as usize + 1] += 1;
+        }
+        for p in 0..np {
+            count[p + 1] += count[p];
+        }
+        let part_offsets = count.clone();
+        let mut fill = count;
+        let mut part_slots = vec![0u32; part_offsets[np] as usize];
+        for (s, &p) in slot_particle.iter().enumerate() {
+            if p != u32::MAX {
+                part_slots[fill[p as usize] as usize] = s as u32;
+                fill[p as usize] += 1;
+            }
+        }
+        Assembly {
+            chunk,
+            slots,
+            ranges: range_chunks,
+            slot_particle,
+            chunk_slots,
+            part_offsets,
+            part_slots,
+            slot_u: vec![0.0; total * ndof],
+            slot_f: vec![0.0; total * ndof],
+        }
+    }
+
+    /// Number of chunks.
+    pub fn n_chunks(&self) -> usize {
+        self.chunk_slots.len()
+    }
+
+    /// Slots in use (a particle counts once per chunk it is touched by).
+    pub fn n_slots(&self) -> usize {
+        self.part_slots.len()
+    }
+
+    /// Heap bytes held.
+    pub fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        self.slots.capacity() * size_of::<[u16; 2]>()
+            + self.ranges.capacity() * size_of::<RangeChunks>()
+            + (self.slot_particle.capacity()
+                + self.chunk_slots.capacity()
+                + self.part_offsets.capacity()
+                + self.part_slots.capacity())
+                * size_of::<u32>()
+            + (self.slot_u.capacity() + self.slot_f.capacity()) * size_of::<f64>()
+    }
+}
+
+/// What every chunk of one force evaluation reads.
+pub(crate) struct ForceInput<'a> {
+    /// The domain's facets.
+    pub(crate) facets: &'a FacetSet,
+    /// Displacements of the domain's DOFs.
+    pub(crate) u: &'a [f64],
+    /// Volumetric strain per tet.
+    pub(crate) eps_v: &'a [f64],
+    /// Time step of the update [s].
+    pub(crate) dt: f64,
+    /// DOFs per particle.
+    pub(crate) ndof: usize,
+    /// Rayon loops over the chunks (else a serial loop; the same bits).
+    pub(crate) parallel: bool,
+}
+
+impl Assembly {
+    /// Steps 1 and 2 of a force evaluation for the domain's material range `index` (`range`,
+    /// law `mat`): every chunk gathers its slots' DOFs and runs the fused kernel, which writes
+    /// the range's `sigma` and `history` and the chunk's slot forces.
+    pub(crate) fn range_forces(
+        &mut self,
+        index: usize,
+        range: &MaterialRange,
+        mat: &dyn MaterialKernel,
+        input: &ForceInput<'_>,
+        sigma: &mut [[f64; 3]],
+        history: &mut [f64],
+    ) {
+        let Assembly {
+            chunk,
+            slots,
+            ranges,
+            slot_particle,
+            chunk_slots,
+            slot_u,
+            slot_f,
+            ..
+        } = self;
+        let (chunk, rc, ndof, u) = (*chunk, ranges[index], input.ndof, input.u);
+        let h = mat.history_len();
+        let stride = rc.pad * ndof;
+        let span = rc.slot_base * ndof..(rc.slot_base + rc.chunks * rc.pad) * ndof;
+        let su = &mut slot_u[span.clone()];
+        let sf = &mut slot_f[span];
+        let run = |c: usize, s: &mut [[f64; 3]], hh: &mut [f64], su: &mut [f64], sf: &mut [f64]| {
+            let a = range.start + c * chunk;
+            let b = a + s.len();
+            let used = chunk_slots[rc.first_chunk + c] as usize;
+            let at = rc.slot_base + c * rc.pad;
+            let su = &mut su[..used * ndof];
+            let sf = &mut sf[..used * ndof];
+            let sp = &slot_particle[at..at + used];
+            if ndof == 6 {
+                gather_slots::<6>(su, sf, sp, u);
+            } else {
+                gather_slots::<3>(su, sf, sp, u);
+            }
+            let work = Chunk {
+                facets: input.facets.slice(a, b),
+                slots: &slots[a..b],
+                u: su,
+                eps_v: input.eps_v,
+                dt: input.dt,
+            };
+            mat.update_chunk(&work, ndof, hh, s, sf);
+        };
+        match (input.parallel, h) {
+            (false, 0) => sigma
+                .chunks_mut(chunk)
+                .zip(su.chunks_mut(stride).zip(sf.chunks_mut(stride)))
+                .enumerate()
+                .for_each(|(c, (s, (su, sf)))| run(c, s, &mut [], su, sf)),
+            (false, _) => sigma
+                .chunks_mut(chunk)
+                .zip(history.chunks_mut(chunk * h))
+                .zip(su.chunks_mut(stride).zip(sf.chunks_mut(stride)))
+                .enumerate()
+                .for_each(|(c, ((s, hh), (su, sf)))| run(c, s, hh, su, sf)),
+            (true, 0) => sigma
+                .par_chunks_mut(chunk)
+                .zip(su.par_chunks_mut(stride).zip(sf.par_chunks_mut(stride)))
+                .enumerate()
+                .for_each(|(c, (s, (su, sf)))| run(c, s, &mut [], su, sf)),
+            (true, _) => sigma
+                .par_chunks_mut(chunk)
+                .zip(history.par_chunks_mut(chunk * h))
+                .zip(su.par_chunks_mut(stride).zip(sf.par_chunks_mut(stride)))
+                .enumerate()
+                .for_each(|(c, ((s, hh), (su, sf)))| run(c, s, hh, su, sf)),
+        }
+    }
+
+    /// Step 3 of a force evaluation: `f_int` of every particle is the sum of its slots in
+    /// chunk order.
+    pub(crate) fn sum_forces(&self, ndof: usize, f_int: &mut [f64], parallel: bool) {
+        let (offsets, entries, sf) = (
+            &self.part_offsets[..],
+            &self.part_slots[..],
+            &self.slot_f[..],
+        );
+        let sum = |p0: usize, block: &mut [f64]| {
+            if ndof == 6 {
+                sum_slots::<6>(p0, block, offsets, entries, sf);
+            } else {
+                sum_slots::<3>(p0, block, offsets, entries, sf);
+            }
+        };
+        if parallel {
+            f_int
+                .par_chunks_mut(ndof * PARTICLE_BLOCK)
+                .enumerate()
+                .for_each(|(c, block)| sum(c * PARTICLE_BLOCK, block));
+        } else {
+            sum(0, f_int);
+        }
+    }
+}
+
+/// Copy the DOFs (`N` per particle) of the slots' particles `sp` from `u` into `su`, and zero
+/// the slots' forces `sf`.
+#[inline]
+fn gather_slots<const N: usize>(su: &mut [f64], sf: &mut [f64], sp: &[u32], u: &[f64]) {
+    for ((d, f), &p) in su.chunks_exact_mut(N).zip(sf.chunks_exact_mut(N)).zip(sp) {
+        let o = p as usize * N;
+        let s = &u[o..o + N];
+        for k in 0..N {
+            d[k] = s[k];
+            f[k] = 0.0;
+        }
+    }
+}
+
+/// `block` (particles `p0..`, `N` values each) = the sum of each particle's slots of `sf`, in
+/// the order of `entries` (ascending slot index: chunk order).
+#[inline]
+fn sum_slots<const N: usize>(
+    p0: usize,
+    block: &mut [f64],
+    offsets: &[u32],
+    entries: &[u32],
+    sf: &[f64],
+) {
+    for (q, out) in block.chunks_exact_mut(N).enumerate() {
+        let p = p0 + q;
+        let mut acc = [0.0; N];
+        for &s in &entries[offsets[p] as usize..offsets[p + 1] as usize] {
+            let v = &sf[s as usize * N..s as usize * N + N];
+            for k in 0..N {
+                acc[k] += v[k];
+            }
+        }
+        out.copy_from_slice(&acc);
+    }
+}
+
+/// The cube in which a domain's facet centroids are quantised for their Morton keys: the
+/// bounding box's lower corner and the inverse of its largest extent.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct MortonCube {
+    /// Lower corner [m].
+    lo: DVec3,
+    /// 1 / edge of the cube [1/m] (0 when the points coincide or are not finite).
+    scale: f64,
+}
+
+impl MortonCube {
+    /// The cube around `points`.
+    pub(crate) fn around(points: impl Iterator<Item = DVec3>) -> Self {
+        let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+        for c in points {
+            lo = lo.min(c);
+            hi = hi.max(c);
+        }
+        let extent = (hi - lo).max_element();
+        let scale = if extent > 0.0 && extent.is_finite() {
+            1.0 / extent
+        } else {
+            0.0
+        };
+        MortonCube { lo, scale }
+    }
+
+    /// Morton key of `p`: its position in the cube, 21 bits per axis.
+    #[inline]
+    pub(crate) fn key(&self, p: DVec3) -> u64 {
+        let q = (p - self.lo) * self.scale;
+        let cell = |v: f64| (v.clamp(0.0, 1.0) * MORTON_MAX as f64) as u64;
+        morton_key([cell(q.x), cell(q.y), cell(q.z)])
+    }
+
+    /// The facets of `ids` (model ids) that lie in `range`, as (key, id) in Morton order of
+    /// their `centroid`s, ties in model order, into `order` (cleared first).
+    pub(crate) fn sort_range(
+        &self,
+        ids: &[u32],
+        range: &MaterialRange,
+        centroid: &[DVec3],
+        order: &mut Vec<(u64, u32)>,
+    ) {
+        order.clear();
+        order.extend(
+            ids.iter()
+                .filter(|&&k| (k as usize) >= range.start && (k as usize) < range.end)
+                .map(|&k| (self.key(centroid[k as usize]), k)),
+        );
+        order.sort_unstable();
+    }
+}

@@ -1,0 +1,528 @@
+//! A computational subdomain ([`Domain`]): built from a [`Model`] as a subset of its facets,
+//! it holds what an integrator advances and evaluates the internal forces, the stored energy
+//! and the facet output fields.
+
+use super::assembly::{Assembly, ForceInput, MortonCube, PARALLEL_MIN_FACETS};
+use super::boundary::{LoadedDof, PrescribedDof, Ramp};
+use super::facets::{FacetSet, MaterialRange};
+use super::Model;
+use crate::material::{FacetFields, MaterialKernel};
+use crate::mesh::NO_TET;
+use glam::DVec3;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// Counters of [`Domain::internal_forces`] (for `ldpm bench`: where the time of a step goes).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ForceStats {
+    /// Evaluations.
+    pub evaluations: u64,
+    /// Wall time spent in them [s].
+    pub seconds: f64,
+}
+
+/// One computational subdomain.
+pub struct Domain {
+    /// DOFs per particle.
+    pub ndof: usize,
+    /// Local particle → model particle.
+    pub global: Vec<u32>,
+    /// Reference positions of the local particles [m].
+    pub x0: Vec<DVec3>,
+    /// Lumped mass of every DOF [kg, kg·m²] (length ndof × particles).
+    pub mass: Vec<f64>,
+    /// 1 / `mass` of every DOF, for the integrators' per-DOF loops.
+    pub inv_mass: Vec<f64>,
+    /// Facets with local particle ids, sorted by material.
+    pub facets: FacetSet,
+    /// Material ranges over `facets`.
+    pub ranges: Vec<MaterialRange>,
+    /// Materials, shared with the model.
+    pub materials: Vec<Arc<dyn MaterialKernel>>,
+    /// Material history of the facets that need it (others carry none).
+    pub history: Vec<f64>,
+    /// Tets with local ids (only when a material reads ε_V).
+    pub tets: Vec<[u32; 4]>,
+    /// Reference volumes of `tets` [m³].
+    pub tet_volume: Vec<f64>,
+    /// Volumetric strain per tet.
+    pub eps_v: Vec<f64>,
+    /// The chunked force-assembly layout and its scratch buffers.
+    pub assembly: Assembly,
+    /// Internal-force evaluations so far and their wall time.
+    pub force_stats: ForceStats,
+    /// Per-chunk partial sums of [`Domain::stored_energy`].
+    energy_scratch: std::sync::Mutex<Vec<f64>>,
+    /// Facet tractions [σ_N, σ_M, σ_L] [Pa] at the last force evaluation.
+    pub sigma: Vec<[f64; 3]>,
+    /// Prescribed DOFs, in ascending DOF order, each DOF once.
+    pub prescribed: Vec<PrescribedDof>,
+    /// Loaded DOFs, in ascending DOF order (a DOF may carry several loads).
+    pub loads: Vec<LoadedDof>,
+    /// Initial velocities: (flat DOF, value).
+    pub initial_velocity: Vec<(usize, f64)>,
+}
+
+impl Domain {
+    /// The domain of the whole model (central difference).
+    pub fn whole(model: &Model) -> Domain {
+        let all: Vec<u32> = (0..model.facets.len() as u32).collect();
+        Domain::subset(model, &all, &[], &|_| 1.0)
+    }
+
+    /// A domain of the model facets `facet_ids` (model order, any order given), the particles
+    /// they touch plus `extra_particles` (model ids of particles with no facet here), with each
+    /// particle's mass, inertia and loads scaled by `share(model particle)`. Every constraint of
+    /// a particle in the domain is kept.
+    pub fn subset(
+        model: &Model,
+        facet_ids: &[u32],
+        extra_particles: &[u32],
+        share: &dyn Fn(u32) -> f64,
+    ) -> Domain {
+        let ndof = model.ndof();
+        let mut ids = facet_ids.to_vec();
+        ids.sort_unstable();
+        ids.dedup();
+        let numbering = Numbering::new(model, &ids, extra_particles);
+        let mut tets = LocalTets::new(model);
+        let (facets, ranges) = gather_facets(model, &ids, &numbering, &mut tets);
+        let history = initial_history(model, &facets, &ranges);
+        let mass = lumped_masses(model, &numbering.global, share);
+        let inv_mass = mass.iter().map(|&m| 1.0 / m).collect();
+        let assembly = Assembly::build(numbering.global.len(), ndof, &facets, &ranges);
+        let n_chunks = assembly.n_chunks();
+        let nf = facets.len();
+        let ntets = tets.tets.len();
+        Domain {
+            ndof,
+            x0: numbering
+                .global
+                .iter()
+                .map(|&p| model.x0[p as usize])
+                .collect(),
+            mass,
+            inv_mass,
+            facets,
+            ranges,
+            materials: model.materials.clone(),
+            history,
+            tets: tets.tets,
+            tet_volume: tets.volume,
+            eps_v: vec![0.0; ntets],
+            assembly,
+            force_stats: ForceStats::default(),
+            energy_scratch: std::sync::Mutex::new(vec![0.0; n_chunks]),
+            sigma: vec![[0.0; 3]; nf],
+            prescribed: prescribed_dofs(model, &numbering),
+            loads: loaded_dofs(model, &numbering, share),
+            initial_velocity: initial_velocities(model, &numbering),
+            global: numbering.global,
+        }
+    }
+
+    /// Set the initial velocities of this domain in `v` (prescribed DOFs are set afterwards
+    /// by their motion).
+    pub fn apply_initial_velocity(&self, v: &mut [f64]) {
+        for &(d, val) in &self.initial_velocity {
+            v[d] = val;
+        }
+    }
+
+    /// Number of local particles.
+    pub fn n_particles(&self) -> usize {
+        self.global.len()
+    }
+    /// Number of DOFs.
+    pub fn n_dofs(&self) -> usize {
+        self.mass.len()
+    }
+
+    /// Internal forces f_int(u) [N, N·m] into `f_int`; updates material history and `sigma`.
+    /// Deterministic: the same bits for any number of threads (see [`Assembly`]). Allocates
+    /// nothing.
+    pub fn internal_forces(&mut self, u: &[f64], dt: f64, f_int: &mut [f64]) {
+        assert_eq!(u.len(), self.n_dofs());
+        assert_eq!(f_int.len(), self.n_dofs());
+        let t0 = std::time::Instant::now();
+        let parallel = self.facets.len() >= PARALLEL_MIN_FACETS;
+        if parallel && rayon::current_thread_index().is_none() {
+            // Called from outside the pool: hand the whole evaluation to one worker, so the
+            // parallel loops inside run on the workers' own queues (one cross-thread job per
+            // evaluation instead of one per loop).
+            rayon::scope(|_| self.assemble(u, dt, f_int, true));
+        } else {
+            self.assemble(u, dt, f_int, parallel);
+        }
+        self.force_stats.evaluations += 1;
+        self.force_stats.seconds += t0.elapsed().as_secs_f64();
+    }
+
+    /// The body of [`Domain::internal_forces`]: `parallel` selects rayon loops over the
+    /// chunks (the chunks, and so the bits, are the same either way).
+    fn assemble(&mut self, u: &[f64], dt: f64, f_int: &mut [f64], parallel: bool) {
+        self.update_volumetric_strains(u, parallel);
+        let input = ForceInput {
+            facets: &self.facets,
+            u,
+            eps_v: &self.eps_v,
+            dt,
+            ndof: self.ndof,
+            parallel,
+        };
+        for (index, r) in self.ranges.iter().enumerate() {
+            let mat = &*self.materials[r.material];
+            let h = mat.history_len();
+            let sigma = &mut self.sigma[r.start..r.end];
+            let history =
+                &mut self.history[r.history_offset..r.history_offset + h * (r.end - r.start)];
+            self.assembly
+                .range_forces(index, r, mat, &input, sigma, history);
+        }
+        self.assembly.sum_forces(self.ndof, f_int, parallel);
+    }
+
+    /// ε_V of every tet at displacement `u` (nothing without tets).
+    fn update_volumetric_strains(&mut self, u: &[f64], parallel: bool) {
+        if self.tets.is_empty() {
+            return;
+        }
+        let f = if parallel {
+            crate::kinematics::volumetric_strains_par
+        } else {
+            crate::kinematics::volumetric_strains
+        };
+        f(
+            self.ndof,
+            &self.x0,
+            &self.tets,
+            &self.tet_volume,
+            u,
+            &mut self.eps_v,
+        );
+    }
+
+    /// External forces at time t [N] into `f_ext` (zero where nothing is applied).
+    pub fn external_forces(&self, t: f64, f_ext: &mut [f64]) {
+        f_ext.fill(0.0);
+        for l in &self.loads {
+            f_ext[l.dof] += l.force.at(t);
+        }
+    }
+
+    /// Stored (recoverable) energy Σ A ℓ ψ [J] at displacement `u`, with the tractions of the
+    /// last force evaluation. Summed per assembly chunk (in parallel on large domains), then
+    /// over the chunks in order: the same bits for any thread count. Allocates nothing.
+    pub fn stored_energy(&self, u: &[f64]) -> f64 {
+        let mut partial = self
+            .energy_scratch
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
+        let chunk = self.assembly.chunk;
+        let parallel = self.facets.len() >= PARALLEL_MIN_FACETS;
+        for (r, rc) in self.ranges.iter().zip(&self.assembly.ranges) {
+            let mat = &*self.materials[r.material];
+            let h = mat.history_len();
+            let one = |c: usize, e: &mut f64| {
+                let a = r.start + c * chunk;
+                let b = (a + chunk).min(r.end);
+                let ha = r.history_offset + h * (a - r.start);
+                *e = mat.stored_energy(
+                    self.facets.slice(a, b),
+                    self.ndof,
+                    u,
+                    &self.sigma[a..b],
+                    &self.history[ha..ha + h * (b - a)],
+                );
+            };
+            let mine = &mut partial[rc.first_chunk..rc.first_chunk + rc.chunks];
+            if parallel {
+                mine.par_iter_mut().enumerate().for_each(|(c, e)| one(c, e));
+            } else {
+                mine.iter_mut().enumerate().for_each(|(c, e)| one(c, e));
+            }
+        }
+        partial.iter().sum()
+    }
+
+    /// Damage and crack opening of every facet (domain order) at displacement `u`.
+    pub fn facet_fields(&self, u: &[f64]) -> Vec<FacetFields> {
+        let mut out = vec![FacetFields::default(); self.facets.len()];
+        let chunk = self.assembly.chunk;
+        for r in &self.ranges {
+            let mat = &self.materials[r.material];
+            let h = mat.history_len();
+            out[r.start..r.end]
+                .par_chunks_mut(chunk)
+                .enumerate()
+                .for_each(|(c, o)| {
+                    let a = r.start + c * chunk;
+                    let b = a + o.len();
+                    let ha = r.history_offset + h * (a - r.start);
+                    mat.fields(
+                        self.facets.slice(a, b),
+                        self.ndof,
+                        u,
+                        &self.eps_v,
+                        &self.sigma[a..b],
+                        &self.history[ha..ha + h * (b - a)],
+                        o,
+                    );
+                });
+        }
+        out
+    }
+
+    /// Heap bytes held by this domain, (attributed to facets, attributed to particles), for
+    /// `ldpm check`. Facets: geometry, tractions, history, assembly layout and scratch, tets
+    /// (a tet belongs to its 12 facets). Particles: ids, positions, masses and inverse masses,
+    /// the particle → slot index, and the boundary lists. The integrator's state vectors are
+    /// not included.
+    pub fn bytes(&self) -> (usize, usize) {
+        use std::mem::size_of;
+        let facet_bytes = self.facets.bytes()
+            + self.sigma.capacity() * size_of::<[f64; 3]>()
+            + self.history.capacity() * size_of::<f64>()
+            + self.assembly.bytes()
+            - self.assembly.part_offsets.capacity() * size_of::<u32>()
+            + self.tets.capacity() * size_of::<[u32; 4]>()
+            + (self.tet_volume.capacity() + self.eps_v.capacity()) * size_of::<f64>()
+            + self.ranges.capacity() * size_of::<MaterialRange>()
+            + self.assembly.n_chunks() * size_of::<f64>()
+            + self.materials.capacity() * size_of::<Arc<dyn MaterialKernel>>();
+        let particle_bytes = self.global.capacity() * size_of::<u32>()
+            + self.x0.capacity() * size_of::<DVec3>()
+            + (self.mass.capacity() + self.inv_mass.capacity()) * size_of::<f64>()
+            + self.assembly.part_offsets.capacity() * size_of::<u32>()
+            + self.prescribed.capacity() * size_of::<PrescribedDof>()
+            + self.loads.capacity() * size_of::<LoadedDof>()
+            + self.initial_velocity.capacity() * size_of::<(usize, f64)>();
+        (facet_bytes, particle_bytes)
+    }
+}
+
+/// The local numbering of a subset's particles: the model particles it uses, in ascending
+/// model id.
+struct Numbering {
+    /// DOFs per particle.
+    ndof: usize,
+    /// Per model particle: whether the domain holds it.
+    used: Vec<bool>,
+    /// Model particle → local particle, `u32::MAX` if not in the domain.
+    local: Vec<u32>,
+    /// Local particle → model particle.
+    global: Vec<u32>,
+}
+
+impl Numbering {
+    /// The particles of the model facets `ids` and the `extra` particles.
+    fn new(model: &Model, ids: &[u32], extra: &[u32]) -> Self {
+        let np = model.n_particles();
+        let mut used = vec![false; np];
+        for &k in ids {
+            used[model.facets.i[k as usize] as usize] = true;
+            used[model.facets.j[k as usize] as usize] = true;
+        }
+        for &p in extra {
+            used[p as usize] = true;
+        }
+        let mut local = vec![u32::MAX; np];
+        let mut global = Vec::new();
+        for p in 0..np {
+            if used[p] {
+                local[p] = global.len() as u32;
+                global.push(p as u32);
+            }
+        }
+        Numbering {
+            ndof: model.ndof(),
+            used,
+            local,
+            global,
+        }
+    }
+
+    /// Local id of model particle `p`, if the domain holds it.
+    fn local(&self, p: u32) -> Option<u32> {
+        Some(self.local[p as usize]).filter(|&l| l != u32::MAX)
+    }
+
+    /// Flat local index of DOF `d` of model particle `p`, if the domain holds it.
+    fn dof(&self, p: u32, d: u8) -> Option<usize> {
+        self.local(p).map(|l| l as usize * self.ndof + d as usize)
+    }
+}
+
+/// The tets of a domain, when a material reads ε_V: the model tets all four of whose nodes
+/// are in the domain, numbered in the order their first facet is gathered.
+struct LocalTets {
+    /// Model tet → local tet, `u32::MAX` if not (yet) in the domain; empty when no material
+    /// reads ε_V.
+    local: Vec<u32>,
+    /// Tets with local node ids.
+    tets: Vec<[u32; 4]>,
+    /// Reference volumes of `tets` [m³].
+    volume: Vec<f64>,
+}
+
+impl LocalTets {
+    fn new(model: &Model) -> Self {
+        let n = if model.needs_volumetric_strain() {
+            model.tets.len()
+        } else {
+            0
+        };
+        LocalTets {
+            local: vec![u32::MAX; n],
+            tets: Vec::new(),
+            volume: Vec::new(),
+        }
+    }
+
+    /// Local tet of model facet `k`, adding the facet's tet on first sight; [`NO_TET`] when
+    /// ε_V is not needed, the facet has no tet, or a node of its tet is outside the domain.
+    fn of_facet(&mut self, model: &Model, k: usize, numbering: &Numbering) -> u32 {
+        let mt = model.facets.tet[k];
+        if self.local.is_empty() || mt == NO_TET {
+            return NO_TET;
+        }
+        let mt = mt as usize;
+        if self.local[mt] == u32::MAX {
+            let nodes = model.tets[mt];
+            if nodes.iter().all(|&v| numbering.used[v as usize]) {
+                self.local[mt] = self.tets.len() as u32;
+                self.tets.push(nodes.map(|v| numbering.local[v as usize]));
+                self.volume.push(model.tet_volume[mt]);
+            }
+        }
+        match self.local[mt] {
+            u32::MAX => NO_TET,
+            t => t,
+        }
+    }
+}
+
+/// The facets `ids` with local particle and tet ids, in Morton order of their centroids inside
+/// each material range (ties: model order), so that a chunk of consecutive facets is a compact
+/// region touching few particles; and the material ranges over them (empty ones dropped),
+/// with their history offsets.
+fn gather_facets(
+    model: &Model,
+    ids: &[u32],
+    numbering: &Numbering,
+    tets: &mut LocalTets,
+) -> (FacetSet, Vec<MaterialRange>) {
+    let cube = MortonCube::around(ids.iter().map(|&k| model.facets.centroid[k as usize]));
+    let mut facets = FacetSet::with_capacity(ids.len());
+    let mut ranges = Vec::new();
+    let mut history_len = 0;
+    let mut order: Vec<(u64, u32)> = Vec::new();
+    for r in &model.ranges {
+        let start = facets.len();
+        cube.sort_range(ids, r, &model.facets.centroid, &mut order);
+        for &(_, k) in &order {
+            let k = k as usize;
+            let t = tets.of_facet(model, k, numbering);
+            let (i, j) = (model.facets.i[k], model.facets.j[k]);
+            facets.push_from(
+                &model.facets,
+                k,
+                numbering.local[i as usize],
+                numbering.local[j as usize],
+                t,
+            );
+        }
+        let end = facets.len();
+        if end > start {
+            ranges.push(MaterialRange {
+                material: r.material,
+                start,
+                end,
+                history_offset: history_len,
+            });
+            history_len += model.materials[r.material].history_len() * (end - start);
+        }
+    }
+    (facets, ranges)
+}
+
+/// The material history of every facet, initialised by its law for the facet's length.
+fn initial_history(model: &Model, facets: &FacetSet, ranges: &[MaterialRange]) -> Vec<f64> {
+    let len: usize = ranges
+        .iter()
+        .map(|r| model.materials[r.material].history_len() * (r.end - r.start))
+        .sum();
+    let mut history = vec![0.0; len];
+    for r in ranges {
+        let mat = &model.materials[r.material];
+        let h = mat.history_len();
+        for k in r.start..r.end {
+            let o = r.history_offset + (k - r.start) * h;
+            mat.init_history(facets.length[k], &mut history[o..o + h]);
+        }
+    }
+    history
+}
+
+/// Lumped mass of every local DOF: the model particle's mass or inertia times its share.
+fn lumped_masses(model: &Model, global: &[u32], share: &dyn Fn(u32) -> f64) -> Vec<f64> {
+    let ndof = model.ndof();
+    let mut mass = vec![0.0; ndof * global.len()];
+    for (lp, &gp) in global.iter().enumerate() {
+        let s = share(gp);
+        for d in 0..ndof {
+            mass[lp * ndof + d] = s * model.dof_mass(gp as usize, d);
+        }
+    }
+    mass
+}
+
+/// The constraints on the domain's particles, in ascending DOF order (the integrators'
+/// per-DOF loops walk them chunk by chunk); a DOF constrained twice keeps its last constraint.
+fn prescribed_dofs(model: &Model, numbering: &Numbering) -> Vec<PrescribedDof> {
+    let mut prescribed: Vec<PrescribedDof> = model
+        .constraints
+        .iter()
+        .filter_map(|c| {
+            numbering.dof(c.particle, c.dof).map(|dof| PrescribedDof {
+                dof,
+                motion: c.motion,
+            })
+        })
+        .collect();
+    prescribed.reverse();
+    prescribed.sort_by_key(|p| p.dof);
+    prescribed.dedup_by_key(|p| p.dof);
+    prescribed
+}
+
+/// The loads on the domain's particles, scaled by the particle's share, in ascending DOF
+/// order (stable: the loads of one DOF keep their order, so their sum).
+fn loaded_dofs(model: &Model, numbering: &Numbering, share: &dyn Fn(u32) -> f64) -> Vec<LoadedDof> {
+    let mut loads: Vec<LoadedDof> = model
+        .loads
+        .iter()
+        .filter_map(|l| {
+            let dof = numbering.dof(l.particle, l.dof)?;
+            let s = share(l.particle);
+            Some(LoadedDof {
+                dof,
+                force: Ramp {
+                    value: l.force.value * s,
+                    ramp: l.force.ramp,
+                },
+            })
+        })
+        .collect();
+    loads.sort_by_key(|l| l.dof);
+    loads
+}
+
+/// The initial velocities of the domain's particles, as (flat local DOF, value).
+fn initial_velocities(model: &Model, numbering: &Numbering) -> Vec<(usize, f64)> {
+    model
+        .initial_velocity
+        .iter()
+        .filter_map(|&(p, d, v)| numbering.dof(p, d).map(|dof| (dof, v)))
+        .collect()
+}

@@ -1,0 +1,158 @@
+//! Facet geometry: the structure-of-arrays [`FacetSet`], its borrowed view [`FacetSlice`]
+//! (what kinematics and the material kernels read), and the [`MaterialRange`]s that cut it
+//! by material.
+//!
+//! A leaf module: it depends on glam only, so kinematics and materials can import it without
+//! importing the model.
+
+use glam::DVec3;
+
+/// Facet geometry in structure-of-arrays form.
+#[derive(Clone, Debug, Default)]
+pub struct FacetSet {
+    /// First particle (local ids in a [`Domain`], model ids in a [`Model`]).
+    pub i: Vec<u32>,
+    /// Second particle.
+    pub j: Vec<u32>,
+    /// Unit normal along the edge i→j.
+    pub n: Vec<DVec3>,
+    /// First unit tangent.
+    pub m: Vec<DVec3>,
+    /// Second unit tangent, l = n × m.
+    pub l: Vec<DVec3>,
+    /// Projected area A [m²].
+    pub area: Vec<f64>,
+    /// Edge length ℓ [m].
+    pub length: Vec<f64>,
+    /// Lever arm r_i = x_c − x_i [m].
+    pub ri: Vec<DVec3>,
+    /// Lever arm r_j = x_c − x_j [m].
+    pub rj: Vec<DVec3>,
+    /// Centroid x_c [m].
+    pub centroid: Vec<DVec3>,
+    /// Tet id (local in a domain) or [`NO_TET`].
+    pub tet: Vec<u32>,
+    /// Index of the facet in the model's facet order.
+    pub model_id: Vec<u32>,
+}
+
+/// A borrowed view of a contiguous range of a [`FacetSet`].
+#[derive(Clone, Copy, Debug)]
+pub struct FacetSlice<'a> {
+    /// See [`FacetSet::i`].
+    pub i: &'a [u32],
+    /// See [`FacetSet::j`].
+    pub j: &'a [u32],
+    /// See [`FacetSet::n`].
+    pub n: &'a [DVec3],
+    /// See [`FacetSet::m`].
+    pub m: &'a [DVec3],
+    /// See [`FacetSet::l`].
+    pub l: &'a [DVec3],
+    /// See [`FacetSet::area`].
+    pub area: &'a [f64],
+    /// See [`FacetSet::length`].
+    pub length: &'a [f64],
+    /// See [`FacetSet::ri`].
+    pub ri: &'a [DVec3],
+    /// See [`FacetSet::rj`].
+    pub rj: &'a [DVec3],
+    /// See [`FacetSet::tet`].
+    pub tet: &'a [u32],
+}
+
+impl FacetSlice<'_> {
+    /// Number of facets in the view.
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+    /// True when the view is empty.
+    pub fn is_empty(&self) -> bool {
+        self.i.is_empty()
+    }
+}
+
+impl FacetSet {
+    /// Number of facets.
+    pub fn len(&self) -> usize {
+        self.i.len()
+    }
+    /// True when empty.
+    pub fn is_empty(&self) -> bool {
+        self.i.is_empty()
+    }
+    /// View of facets `a..b`.
+    pub fn slice(&self, a: usize, b: usize) -> FacetSlice<'_> {
+        FacetSlice {
+            i: &self.i[a..b],
+            j: &self.j[a..b],
+            n: &self.n[a..b],
+            m: &self.m[a..b],
+            l: &self.l[a..b],
+            area: &self.area[a..b],
+            length: &self.length[a..b],
+            ri: &self.ri[a..b],
+            rj: &self.rj[a..b],
+            tet: &self.tet[a..b],
+        }
+    }
+    /// An empty set with room for `n` facets in every array.
+    pub(crate) fn with_capacity(n: usize) -> Self {
+        FacetSet {
+            i: Vec::with_capacity(n),
+            j: Vec::with_capacity(n),
+            n: Vec::with_capacity(n),
+            m: Vec::with_capacity(n),
+            l: Vec::with_capacity(n),
+            area: Vec::with_capacity(n),
+            length: Vec::with_capacity(n),
+            ri: Vec::with_capacity(n),
+            rj: Vec::with_capacity(n),
+            centroid: Vec::with_capacity(n),
+            tet: Vec::with_capacity(n),
+            model_id: Vec::with_capacity(n),
+        }
+    }
+    /// Heap bytes held by the arrays.
+    pub fn bytes(&self) -> usize {
+        use std::mem::size_of;
+        (self.i.capacity() + self.j.capacity() + self.tet.capacity() + self.model_id.capacity())
+            * size_of::<u32>()
+            + (self.area.capacity() + self.length.capacity()) * size_of::<f64>()
+            + (self.n.capacity()
+                + self.m.capacity()
+                + self.l.capacity()
+                + self.ri.capacity()
+                + self.rj.capacity()
+                + self.centroid.capacity())
+                * size_of::<DVec3>()
+    }
+    /// Append facet `k` of `other`, with particle and tet ids mapped.
+    pub(crate) fn push_from(&mut self, other: &FacetSet, k: usize, i: u32, j: u32, tet: u32) {
+        self.i.push(i);
+        self.j.push(j);
+        self.n.push(other.n[k]);
+        self.m.push(other.m[k]);
+        self.l.push(other.l[k]);
+        self.area.push(other.area[k]);
+        self.length.push(other.length[k]);
+        self.ri.push(other.ri[k]);
+        self.rj.push(other.rj[k]);
+        self.centroid.push(other.centroid[k]);
+        self.tet.push(tet);
+        self.model_id.push(other.model_id[k]);
+    }
+}
+
+/// A contiguous range of facets sharing one material.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MaterialRange {
+    /// Index into the materials list.
+    pub material: usize,
+    /// First facet.
+    pub start: usize,
+    /// One past the last facet.
+    pub end: usize,
+    /// Offset of the range's history in the history array.
+    pub history_offset: usize,
+}

@@ -1,0 +1,98 @@
+//! The compiled model and its computational subdomains.
+//!
+//! A [`Model`] is a scene made concrete: the mesh with derived facet geometry (normal, frame,
+//! length, lever arms), facets sorted by material into contiguous ranges, particle masses,
+//! and boundary conditions on particle DOFs. A [`Domain`] is what an integrator advances: a set
+//! of facets with the particles they touch (renumbered locally), the lumped mass of each DOF,
+//! the material history of its facets only, and the prescribed DOFs and loads it owns. Central
+//! difference uses one domain holding everything; Gravouil–Combescure uses two.
+//!
+//! Files, one idea each: [`facets`] (facet geometry), [`boundary`] (boundary time functions),
+//! [`assembly`] (the chunked force-assembly layout), [`domain`] (subdomains and their force
+//! evaluation); the [`Model`] itself is here. Every item is re-exported at `model::`.
+
+pub mod assembly;
+pub mod boundary;
+pub mod domain;
+pub mod facets;
+
+pub use assembly::{chunk_len, Assembly, RangeChunks, MAX_CHUNK, MIN_CHUNK, PARALLEL_MIN_FACETS};
+pub use boundary::{Constraint, Load, LoadedDof, Motion, PrescribedDof, Ramp};
+pub use domain::{Domain, ForceStats};
+pub use facets::{FacetSet, FacetSlice, MaterialRange};
+
+use crate::material::MaterialKernel;
+use crate::mesh::DofKind;
+use glam::DVec3;
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+/// The compiled scene.
+pub struct Model {
+    /// DOF kind of the mesh.
+    pub dofs: DofKind,
+    /// Reference positions [m].
+    pub x0: Vec<DVec3>,
+    /// Particle radii [m].
+    pub radius: Vec<f64>,
+    /// Particle masses [kg].
+    pub mass: Vec<f64>,
+    /// Diagonal rotational inertia [kg·m²].
+    pub inertia: Vec<DVec3>,
+    /// Facets, sorted by material.
+    pub facets: FacetSet,
+    /// Material ranges over `facets`.
+    pub ranges: Vec<MaterialRange>,
+    /// Materials (one per scene entry that is used).
+    pub materials: Vec<Arc<dyn MaterialKernel>>,
+    /// Material names (their plugin names) for reports.
+    pub material_names: Vec<String>,
+    /// Tets (model particle ids).
+    pub tets: Vec<[u32; 4]>,
+    /// Reference tet volumes (signed) [m³].
+    pub tet_volume: Vec<f64>,
+    /// Prescribed DOFs.
+    pub constraints: Vec<Constraint>,
+    /// Applied loads.
+    pub loads: Vec<Load>,
+    /// Initial velocities: (model particle, DOF 0..6, value [m/s or rad/s]).
+    pub initial_velocity: Vec<(u32, u8, f64)>,
+    /// Named particle sets.
+    pub sets: BTreeMap<String, Vec<u32>>,
+    /// Facet polygon vertices, for output, in model facet order.
+    pub facet_vertices: Option<Vec<[DVec3; 3]>>,
+}
+
+impl Model {
+    /// DOFs per particle (3 or 6).
+    pub fn ndof(&self) -> usize {
+        self.dofs.per_particle()
+    }
+    /// Number of particles.
+    pub fn n_particles(&self) -> usize {
+        self.x0.len()
+    }
+    /// Whether any material reads the tet volumetric strain.
+    pub fn needs_volumetric_strain(&self) -> bool {
+        !self.tets.is_empty()
+            && self
+                .ranges
+                .iter()
+                .any(|r| self.materials[r.material].uses_volumetric_strain())
+    }
+    /// Lumped mass of model DOF `d` of particle `p` [kg or kg·m²].
+    pub fn dof_mass(&self, p: usize, d: usize) -> f64 {
+        if d < 3 {
+            self.mass[p]
+        } else {
+            self.inertia[p][d - 3]
+        }
+    }
+    /// Which material range facet `k` (model order) belongs to.
+    pub fn range_of(&self, k: usize) -> usize {
+        self.ranges
+            .iter()
+            .position(|r| k >= r.start && k < r.end)
+            .expect("facet in a range")
+    }
+}
