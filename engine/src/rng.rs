@@ -112,18 +112,15 @@ mod tests {
 
     #[test]
     fn xorshift64star_matches_its_recurrence() {
-        // By hand from the definition: x ^= x >> 12; x ^= x << 25; x ^= x >> 27; x * M.
+        // From seed 1, by the definition (x ^= x >> 12; x ^= x << 25; x ^= x >> 27; x · M)
+        // evaluated independently.
         let mut r = XorShift64Star::new(1);
-        let mut x: u64 = 1;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        assert_eq!(x, 0x0000_0000_0200_0001 ^ (0x0000_0000_0200_0001 >> 27));
-        assert_eq!(r.next_u64(), x.wrapping_mul(0x2545_F491_4F6C_DD1D));
+        assert_eq!(r.next_u64(), 0x47E4_CE4B_896C_DD1D);
+        assert_eq!(r.next_u64(), 0xABCF_A6A8_E079_651D);
+        assert_eq!(r.next_u64(), 0xB9D1_0D8F_EB73_1F57);
         // A zero seed is not the fixed point 0.
-        let mut z = XorShift64Star::new(0);
-        assert_ne!(z.next_u64(), 0);
         assert_eq!(XorShift64Star::new(0), XorShift64Star::new(GOLDEN_GAMMA));
+        assert_ne!(XorShift64Star::new(0).next_u64(), 0);
     }
 
     #[test]

@@ -8,9 +8,9 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// Most facets per assembly chunk.
-pub const MAX_CHUNK: usize = 4096;
+pub(crate) const MAX_CHUNK: usize = 4096;
 /// Fewest facets per assembly chunk.
-pub const MIN_CHUNK: usize = 256;
+pub(crate) const MIN_CHUNK: usize = 256;
 /// Chunks a domain is cut into at least, while chunks stay above [`MIN_CHUNK`] (load balance
 /// of small domains, such as the S part of a multi-time-step run).
 const MIN_CHUNKS: usize = 48;
@@ -21,7 +21,7 @@ pub const PARALLEL_MIN_FACETS: usize = 16 * 1024;
 /// (below [`PARALLEL_MIN_FACETS`]), else a power of two in [`MIN_CHUNK`]..=[`MAX_CHUNK`] giving
 /// at least [`MIN_CHUNKS`] chunks where it can. A function of the domain alone — never of the
 /// thread count — so the summation order is fixed.
-pub fn chunk_len(nf: usize) -> usize {
+pub(crate) fn chunk_len(nf: usize) -> usize {
     if nf < PARALLEL_MIN_FACETS {
         // The serial path: long chunks, fewest slots.
         return MAX_CHUNK;
@@ -37,13 +37,13 @@ const PARTICLE_BLOCK: usize = 1024;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RangeChunks {
     /// Index of the range's first chunk.
-    pub first_chunk: usize,
+    pub(crate) first_chunk: usize,
     /// Number of chunks (⌈facets / chunk⌉).
-    pub chunks: usize,
+    pub(crate) chunks: usize,
     /// Slot stride of the range's chunks (the most slots any of them uses).
-    pub pad: usize,
+    pub(crate) pad: usize,
     /// Slot index of the range's first slot.
-    pub slot_base: usize,
+    pub(crate) slot_base: usize,
 }
 
 /// The force-assembly layout of a domain (DESIGN §9).
@@ -63,20 +63,20 @@ pub struct RangeChunks {
 #[derive(Clone, Debug, Default)]
 pub struct Assembly {
     /// Facets per chunk ([`chunk_len`] of the domain's facet count).
-    pub chunk: usize,
+    pub(crate) chunk: usize,
     /// Per facet: the slots of its particles i and j in its chunk.
-    pub slots: Vec<[u16; 2]>,
+    pub(crate) slots: Vec<[u16; 2]>,
     /// Per material range of the domain, in the same order.
-    pub ranges: Vec<RangeChunks>,
+    pub(crate) ranges: Vec<RangeChunks>,
     /// Per slot (chunks padded to their range's `pad`): the local particle, `u32::MAX` for
     /// padding.
-    pub slot_particle: Vec<u32>,
+    pub(crate) slot_particle: Vec<u32>,
     /// Slots used by each chunk.
-    pub chunk_slots: Vec<u32>,
+    pub(crate) chunk_slots: Vec<u32>,
     /// Particle → its slots, ascending (CSR): start of each particle's entries, length n + 1.
-    pub part_offsets: Vec<u32>,
+    pub(crate) part_offsets: Vec<u32>,
     /// Slot indices of each particle, ascending (the fixed summation order).
-    pub part_slots: Vec<u32>,
+    pub(crate) part_slots: Vec<u32>,
     /// Scratch: the slots' DOFs (`ndof` values per slot).
     slot_u: Vec<f64>,
     /// Scratch: the slots' forces (`ndof` values per slot).
@@ -187,7 +187,7 @@ impl Assembly {
     }
 
     /// Heap bytes held.
-    pub fn bytes(&self) -> usize {
+    pub(crate) fn bytes(&self) -> usize {
         use std::mem::size_of;
         self.slots.capacity() * size_of::<[u16; 2]>()
             + self.ranges.capacity() * size_of::<RangeChunks>()

@@ -32,7 +32,7 @@ pub struct Domain {
     /// Lumped mass of every DOF [kg, kg·m²] (length ndof × particles).
     pub mass: Vec<f64>,
     /// 1 / `mass` of every DOF, for the integrators' per-DOF loops.
-    pub inv_mass: Vec<f64>,
+    pub(crate) inv_mass: Vec<f64>,
     /// Facets with local particle ids, sorted by material.
     pub facets: FacetSet,
     /// Material ranges over `facets`.
@@ -42,11 +42,11 @@ pub struct Domain {
     /// Material history of the facets that need it (others carry none).
     pub history: Vec<f64>,
     /// Tets with local ids (only when a material reads ε_V).
-    pub tets: Vec<[u32; 4]>,
+    pub(crate) tets: Vec<[u32; 4]>,
     /// Reference volumes of `tets` [m³].
-    pub tet_volume: Vec<f64>,
+    pub(crate) tet_volume: Vec<f64>,
     /// Volumetric strain per tet.
-    pub eps_v: Vec<f64>,
+    pub(crate) eps_v: Vec<f64>,
     /// The chunked force-assembly layout and its scratch buffers.
     pub assembly: Assembly,
     /// Internal-force evaluations so far and their wall time.
@@ -58,9 +58,9 @@ pub struct Domain {
     /// Prescribed DOFs, in ascending DOF order, each DOF once.
     pub prescribed: Vec<PrescribedDof>,
     /// Loaded DOFs, in ascending DOF order (a DOF may carry several loads).
-    pub loads: Vec<LoadedDof>,
+    pub(crate) loads: Vec<LoadedDof>,
     /// Initial velocities: (flat DOF, value).
-    pub initial_velocity: Vec<(usize, f64)>,
+    pub(crate) initial_velocity: Vec<(usize, f64)>,
 }
 
 impl Domain {
@@ -123,7 +123,7 @@ impl Domain {
 
     /// Set the initial velocities of this domain in `v` (prescribed DOFs are set afterwards
     /// by their motion).
-    pub fn apply_initial_velocity(&self, v: &mut [f64]) {
+    pub(crate) fn apply_initial_velocity(&self, v: &mut [f64]) {
         for &(d, val) in &self.initial_velocity {
             v[d] = val;
         }
@@ -203,7 +203,7 @@ impl Domain {
     }
 
     /// External forces at time t [N] into `f_ext` (zero where nothing is applied).
-    pub fn external_forces(&self, t: f64, f_ext: &mut [f64]) {
+    pub(crate) fn external_forces(&self, t: f64, f_ext: &mut [f64]) {
         f_ext.fill(0.0);
         for l in &self.loads {
             f_ext[l.dof] += l.force.at(t);

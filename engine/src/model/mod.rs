@@ -16,7 +16,7 @@ pub mod boundary;
 pub mod domain;
 pub mod facets;
 
-pub use assembly::{chunk_len, Assembly, RangeChunks, MAX_CHUNK, MIN_CHUNK, PARALLEL_MIN_FACETS};
+pub use assembly::{Assembly, RangeChunks, PARALLEL_MIN_FACETS};
 pub use boundary::{Constraint, Load, LoadedDof, Motion, PrescribedDof, Ramp};
 pub use domain::{Domain, ForceStats};
 pub use facets::{FacetSet, FacetSlice, MaterialRange};
@@ -81,18 +81,11 @@ impl Model {
                 .any(|r| self.materials[r.material].uses_volumetric_strain())
     }
     /// Lumped mass of model DOF `d` of particle `p` [kg or kg·m²].
-    pub fn dof_mass(&self, p: usize, d: usize) -> f64 {
+    pub(crate) fn dof_mass(&self, p: usize, d: usize) -> f64 {
         if d < 3 {
             self.mass[p]
         } else {
             self.inertia[p][d - 3]
         }
-    }
-    /// Which material range facet `k` (model order) belongs to.
-    pub fn range_of(&self, k: usize) -> usize {
-        self.ranges
-            .iter()
-            .position(|r| k >= r.start && k < r.end)
-            .expect("facet in a range")
     }
 }
