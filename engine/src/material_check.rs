@@ -6,7 +6,7 @@
 //!   respect to (ε_N, ε_M, ε_L, ε_V), each evaluation on a fresh history, equals the tangent
 //!   the law documents (a closure given to the check);
 //! - **zero state**: zero strain gives zero traction and zero stored energy;
-//! - **dissipation**: along seeded random strain walks (small xorshift RNG, reproducible) the
+//! - **dissipation**: along seeded random strain walks ([`XorShift64Star`], reproducible) the
 //!   running dissipation W − ψ per unit volume, with W the trapezoidal work Σ ½(σ_old+σ_new)·Δε
 //!   of the energy ledger, is never negative, and tractions, ψ, damage and crack opening stay
 //!   finite (damage in [0, 1], ψ ≥ 0);
@@ -29,39 +29,8 @@
 
 use crate::material::{FacetPoint, Material, MaterialKernel};
 use crate::registry::{with_registry, Registration, Registry, Spec};
+use crate::rng::XorShift64Star;
 use std::sync::Arc;
-
-/// A tiny xorshift64* generator for reproducible random paths (no dependency).
-#[derive(Clone, Debug)]
-pub struct XorShift(u64);
-
-impl XorShift {
-    /// A generator from a non-zero seed (0 is replaced by a fixed constant).
-    pub fn new(seed: u64) -> Self {
-        XorShift(if seed == 0 {
-            0x9E37_79B9_7F4A_7C15
-        } else {
-            seed
-        })
-    }
-    /// Next raw value.
-    pub fn next_u64(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.0 = x;
-        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in [−1, 1).
-    pub fn symmetric(&mut self) -> f64 {
-        2.0 * self.uniform() - 1.0
-    }
-}
 
 /// Settings of the generic checks.
 #[derive(Clone, Debug, PartialEq)]
@@ -143,7 +112,7 @@ pub fn check_tangent<M: Material, F: Fn(&M, &FacetPoint) -> [[f64; 4]; 3]>(
     cfg: &CheckConfig,
     tangent: F,
 ) {
-    let mut rng = XorShift::new(cfg.seed ^ 0x7A9);
+    let mut rng = XorShift64Star::new(cfg.seed ^ 0x7A9);
     let scale = {
         let m = law.elastic_moduli();
         m.normal.abs().max(m.tangential.abs())
@@ -214,7 +183,7 @@ pub struct DissipationStats {
 /// 1024 sub-steps, so the error of the trapezoidal rule across a kink of the law (a change of
 /// branch inside the step) is not mistaken for energy creation; the finest result is kept.
 pub fn check_dissipation<M: Material>(law: &M, cfg: &CheckConfig) -> DissipationStats {
-    let mut rng = XorShift::new(cfg.seed);
+    let mut rng = XorShift64Star::new(cfg.seed);
     let m = law.elastic_moduli();
     let e = m.normal.abs().max(m.tangential.abs());
     let scale = 0.5 * e * cfg.path_strain * cfg.path_strain;
@@ -473,20 +442,6 @@ mod tests {
         default_spec: Some("Lin()");
         config: CheckConfig::new(1e-4, 1e-3);
         tangent: |l: &Lin, _p: &FacetPoint| [[l.e, 0.0, 0.0, 0.0], [0.0, 0.5 * l.e, 0.0, 0.0], [0.0, 0.0, 0.5 * l.e, 0.0]];
-    }
-
-    #[test]
-    fn xorshift_is_reproducible_and_uniform() {
-        let mut a = XorShift::new(7);
-        let mut b = XorShift::new(7);
-        let mut mean = 0.0;
-        for _ in 0..10000 {
-            let x = a.uniform();
-            assert_eq!(x, b.uniform());
-            assert!((0.0..1.0).contains(&x));
-            mean += x / 10000.0;
-        }
-        assert!((mean - 0.5).abs() < 0.02);
     }
 
     #[test]

@@ -8,8 +8,13 @@
 //! - [`power_iteration`]: ω²_max estimated by power iteration on M^{-½} K M^{-½}; it
 //!   approaches ω²_max from below, so its step is optimistic and needs a safety factor.
 
-use crate::model::Domain;
+use crate::model::{Domain, FacetSet};
+use crate::rng::SplitMix64;
 use glam::DVec3;
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+/// Seed of the power iteration's start vector.
+const START_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
 
 /// A stable-step estimate.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -22,51 +27,37 @@ pub struct StableStep {
     pub particle: u32,
 }
 
-fn skew(r: DVec3) -> [[f64; 3]; 3] {
-    [[0.0, -r.z, r.y], [r.z, 0.0, -r.x], [-r.y, r.x, 0.0]]
+/// The 3×12 jump operator of a facet: ⟦u⟧ = B q with q = (u_i, θ_i, u_j, θ_j) [m per m or
+/// rad].
+pub type JumpOperator = SMatrix<f64, 3, 12>;
+
+/// The 12×12 elastic stiffness of a facet [N/m, N, N·m], DOF order (u_i, θ_i, u_j, θ_j).
+pub type FacetStiffness = SMatrix<f64, 12, 12>;
+
+/// The cross-product matrix [r]×, with [r]× θ = r × θ.
+fn skew(r: DVec3) -> Matrix3<f64> {
+    Matrix3::new(0.0, -r.z, r.y, r.z, 0.0, -r.x, -r.y, r.x, 0.0)
 }
 
-/// The 3×12 jump operator B of facet `k`: ⟦u⟧ = B q with q = (u_i, θ_i, u_j, θ_j).
-fn jump_operator(d: &Domain, k: usize) -> [[f64; 12]; 3] {
-    let f = &d.facets;
-    let (si, sj) = (skew(f.ri[k]), skew(f.rj[k]));
-    let mut b = [[0.0; 12]; 3];
-    for r in 0..3 {
-        b[r][r] = -1.0;
-        b[r][6 + r] = 1.0;
-        for c in 0..3 {
-            b[r][3 + c] = si[r][c];
-            b[r][9 + c] = -sj[r][c];
-        }
-    }
+/// The jump operator B = [−I, [r_i]×, I, −[r_j]×] of facet `k` of `f` (−θ_i × r_i = [r_i]× θ_i).
+pub fn jump_operator(f: &FacetSet, k: usize) -> JumpOperator {
+    let mut b = JumpOperator::zeros();
+    b.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&Matrix3::from_diagonal_element(-1.0));
+    b.fixed_view_mut::<3, 3>(0, 3).copy_from(&skew(f.ri[k]));
+    b.fixed_view_mut::<3, 3>(0, 6)
+        .copy_from(&Matrix3::identity());
+    b.fixed_view_mut::<3, 3>(0, 9).copy_from(&-skew(f.rj[k]));
     b
 }
 
-/// Elastic stiffness per facet of `domain` (12×12, DOF order u_i θ_i u_j θ_j).
-fn facet_stiffness(d: &Domain, k: usize, en: f64, et: f64) -> [[f64; 12]; 12] {
-    let f = &d.facets;
+/// The elastic stiffness K_f = (A/ℓ) Bᵀ C B of facet `k` of `f`, with
+/// C = E_N nnᵀ + E_T (mmᵀ + llᵀ) from the normal and tangential moduli `en`, `et` [Pa].
+pub fn facet_stiffness(f: &FacetSet, k: usize, en: f64, et: f64) -> FacetStiffness {
     let (n, m, l) = (f.n[k], f.m[k], f.l[k]);
-    let mut c = [[0.0; 3]; 3];
-    for r in 0..3 {
-        for s in 0..3 {
-            c[r][s] = en * n[r] * n[s] + et * (m[r] * m[s] + l[r] * l[s]);
-        }
-    }
-    let b = jump_operator(d, k);
-    let w = f.area[k] / f.length[k];
-    let mut cb = [[0.0; 12]; 3];
-    for r in 0..3 {
-        for q in 0..12 {
-            cb[r][q] = (0..3).map(|s| c[r][s] * b[s][q]).sum();
-        }
-    }
-    let mut kf = [[0.0; 12]; 12];
-    for p in 0..12 {
-        for q in 0..12 {
-            kf[p][q] = w * (0..3).map(|r| b[r][p] * cb[r][q]).sum::<f64>();
-        }
-    }
-    kf
+    let c = Matrix3::from_fn(|r, s| en * n[r] * n[s] + et * (m[r] * m[s] + l[r] * l[s]));
+    let b = jump_operator(f, k);
+    (b.transpose() * (c * b)) * (f.area[k] / f.length[k])
 }
 
 /// Map facet-local DOF `a` (0..12) to the domain's flat DOF index, or None for rotations of a
@@ -96,7 +87,7 @@ pub fn gershgorin_rows(d: &Domain) -> Vec<f64> {
     for r in &d.ranges {
         let em = d.materials[r.material].elastic_moduli();
         for k in r.start..r.end {
-            let kf = facet_stiffness(d, k, em.normal, em.tangential);
+            let kf = facet_stiffness(&d.facets, k, em.normal, em.tangential);
             for a in 0..12 {
                 let Some(ia) = dof_index(d, k, a) else {
                     continue;
@@ -104,7 +95,7 @@ pub fn gershgorin_rows(d: &Domain) -> Vec<f64> {
                 if !free[ia] {
                     continue;
                 }
-                for (b, &kab) in kf[a].iter().enumerate() {
+                for (b, &kab) in kf.row(a).iter().enumerate() {
                     let Some(ib) = dof_index(d, k, b) else {
                         continue;
                     };
@@ -153,35 +144,28 @@ pub fn local_steps(d: &Domain) -> Vec<f64> {
         .collect()
 }
 
-/// y = M^{-½} K M^{-½} x over free DOFs (elastic stiffness).
-fn apply(d: &Domain, free: &[bool], x: &[f64], y: &mut [f64]) {
+/// y = M^{-½} K M^{-½} x over free DOFs (elastic stiffness), with `sq` = M^{-½} per DOF.
+fn apply(d: &Domain, free: &[bool], sq: &[f64], x: &[f64], y: &mut [f64]) {
     y.fill(0.0);
-    let sq: Vec<f64> = d.mass.iter().map(|m| 1.0 / m.sqrt()).collect();
+    let f = &d.facets;
     for r in &d.ranges {
         let em = d.materials[r.material].elastic_moduli();
         for k in r.start..r.end {
-            let b = jump_operator(d, k);
+            let b = jump_operator(f, k);
             let idx: [Option<usize>; 12] =
                 std::array::from_fn(|a| dof_index(d, k, a).filter(|&i| free[i]));
-            let mut jump = [0.0; 3];
-            for (a, i) in idx.iter().enumerate() {
-                if let Some(i) = *i {
-                    for (r, jr) in jump.iter_mut().enumerate() {
-                        *jr += b[r][a] * x[i] * sq[i];
-                    }
-                }
-            }
-            let f = &d.facets;
+            let q = SVector::<f64, 12>::from_fn(|a, _| idx[a].map_or(0.0, |i| x[i] * sq[i]));
+            let jump = b * q;
             let (n, m, l) = (f.n[k], f.m[k], f.l[k]);
-            let j = DVec3::from(jump);
+            let j = DVec3::new(jump.x, jump.y, jump.z);
             let t = (n * (em.normal * n.dot(j))
                 + m * (em.tangential * m.dot(j))
                 + l * (em.tangential * l.dot(j)))
                 * (f.area[k] / f.length[k]);
-            let t = t.to_array();
+            let force = b.transpose() * Vector3::new(t.x, t.y, t.z);
             for (a, i) in idx.iter().enumerate() {
                 if let Some(i) = *i {
-                    y[i] += sq[i] * (0..3).map(|r| b[r][a] * t[r]).sum::<f64>();
+                    y[i] += sq[i] * force[a];
                 }
             }
         }
@@ -193,29 +177,26 @@ fn apply(d: &Domain, free: &[bool], x: &[f64], y: &mut [f64]) {
 pub fn power_iteration(d: &Domain, iterations: usize) -> StableStep {
     let n = d.n_dofs();
     let free = prescribed_mask(d);
-    // Deterministic pseudo-random start (splitmix64).
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    // Deterministic pseudo-random start.
+    let mut rng = SplitMix64::new(START_SEED);
     let mut x: Vec<f64> = (0..n)
         .map(|i| {
-            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
+            let r = rng.uniform() - 0.5;
             if free[i] {
-                (z >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+                r
             } else {
                 0.0
             }
         })
         .collect();
+    let sq: Vec<f64> = d.mass.iter().map(|m| 1.0 / m.sqrt()).collect();
     let mut y = vec![0.0; n];
     let mut lambda = 0.0;
     let norm = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
     let nx = norm(&x).max(1e-300);
     x.iter_mut().for_each(|a| *a /= nx);
     for _ in 0..iterations.max(1) {
-        apply(d, &free, &x, &mut y);
+        apply(d, &free, &sq, &x, &mut y);
         lambda = x.iter().zip(&y).map(|(a, b)| a * b).sum::<f64>();
         let ny = norm(&y);
         if ny == 0.0 {
@@ -238,5 +219,83 @@ pub fn power_iteration(d: &Domain, iterations: usize) -> StableStep {
         },
         omega2: lambda,
         particle: d.global.get(arg / d.ndof.max(1)).copied().unwrap_or(0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::{facet_frame, jump_at};
+    use crate::rng::SplitMix64;
+
+    /// One facet between particles at `xi`, `xj`, centroid `xc`, area `a`.
+    fn facet(xi: DVec3, xj: DVec3, xc: DVec3, a: f64) -> FacetSet {
+        let n = (xj - xi).normalize();
+        let (m, l) = facet_frame(n);
+        FacetSet {
+            i: vec![0],
+            j: vec![1],
+            n: vec![n],
+            m: vec![m],
+            l: vec![l],
+            area: vec![a],
+            length: vec![(xj - xi).length()],
+            ri: vec![xc - xi],
+            rj: vec![xc - xj],
+            centroid: vec![xc],
+            tet: vec![crate::mesh::NO_TET],
+            model_id: vec![0],
+        }
+    }
+
+    fn sample() -> (FacetSet, DVec3, DVec3) {
+        let (xi, xj) = (DVec3::new(0.1, -0.2, 0.3), DVec3::new(1.3, 0.4, -0.2));
+        let xc = 0.5 * (xi + xj) + DVec3::new(0.05, -0.1, 0.08);
+        (facet(xi, xj, xc, 0.02), xi, xj)
+    }
+
+    #[test]
+    fn jump_operator_is_the_kinematic_jump() {
+        let (f, _, _) = sample();
+        let b = jump_operator(&f, 0);
+        let mut rng = SplitMix64::new(11);
+        for _ in 0..20 {
+            let q: [f64; 12] = std::array::from_fn(|_| rng.symmetric());
+            let bq = b * SVector::<f64, 12>::from_row_slice(&q);
+            let d = jump_at::<6>(&q, 0, 6, f.ri[0], f.rj[0]);
+            for (x, y) in [(bq.x, d.x), (bq.y, d.y), (bq.z, d.z)] {
+                assert!((x - y).abs() <= 1e-15, "B q = {x}, kinematics {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn facet_stiffness_is_symmetric_and_rigid_motions_are_free() {
+        let (f, xi, xj) = sample();
+        let (en, et) = (30e9, 7.5e9);
+        let k = facet_stiffness(&f, 0, en, et);
+        let scale = en * f.area[0] / f.length[0];
+        assert!((k - k.transpose()).abs().max() <= 1e-12 * scale);
+        // A rigid motion u(x) = a + ω × x, θ = ω, stores no energy: K q = 0.
+        let (a, w) = (DVec3::new(0.3, -0.7, 0.2), DVec3::new(-0.4, 0.1, 0.9));
+        let (ui, uj) = (a + w.cross(xi), a + w.cross(xj));
+        let q = SVector::<f64, 12>::from_iterator([ui, w, uj, w].iter().flat_map(|v| v.to_array()));
+        assert!(
+            (k * q).abs().max() <= 1e-9 * scale,
+            "{}",
+            (k * q).abs().max()
+        );
+        // A pure normal opening δ along n gives the force E_N A/ℓ δ on j, −that on i.
+        let n = f.n[0];
+        let q = SVector::<f64, 12>::from_iterator(
+            [DVec3::ZERO, DVec3::ZERO, n * 1e-3, DVec3::ZERO]
+                .iter()
+                .flat_map(|v| v.to_array()),
+        );
+        let fq = k * q;
+        let fj = DVec3::new(fq[6], fq[7], fq[8]);
+        let fi = DVec3::new(fq[0], fq[1], fq[2]);
+        assert!((fj - n * (scale * 1e-3)).length() <= 1e-9 * scale * 1e-3);
+        assert!((fi + fj).length() <= 1e-9 * scale * 1e-3);
     }
 }

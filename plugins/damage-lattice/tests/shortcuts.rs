@@ -5,23 +5,7 @@
 
 use ldpm_damage_lattice::{hist, DamageLattice};
 use ldpm_engine::material::{FacetPoint, Material};
-
-/// A named, seeded generator (SplitMix64): the histories are the same on every machine.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    /// Uniform in [-1, 1).
-    fn symmetric(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
-}
+use ldpm_engine::rng::SplitMix64;
 
 fn laws() -> Vec<(&'static str, DamageLattice)> {
     vec![
@@ -49,7 +33,8 @@ fn laws() -> Vec<(&'static str, DamageLattice)> {
 
 #[test]
 fn shortcuts_give_the_same_bits_as_the_full_law() {
-    let mut rng = SplitMix64(0x5EED_D4A3_A6E0_0001);
+    // A named, seeded generator: the histories are the same on every machine.
+    let mut rng = SplitMix64::new(0x5EED_D4A3_A6E0_0001);
     let mut updates = 0u64;
     let mut cracked = 0u64;
     for (name, m) in laws() {

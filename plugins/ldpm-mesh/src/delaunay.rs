@@ -15,6 +15,8 @@
 //!   locates each point. The result is a pure function of the input coordinates.
 
 use glam::DVec3;
+use ldpm_engine::morton::{morton_key, MORTON_MAX};
+use ldpm_engine::rng::XorShift64Star;
 use robust::Coord3D;
 
 /// The infinite vertex of ghost tets.
@@ -58,17 +60,6 @@ fn collinear(a: &[f64; 3], b: &[f64; 3], c: &[f64; 3]) -> bool {
     proj(0, 1) == 0.0 && proj(1, 2) == 0.0 && proj(0, 2) == 0.0
 }
 
-/// Spread the low 21 bits of `v` to every third bit.
-fn spread3(v: u64) -> u64 {
-    let mut x = v & 0x1f_ffff;
-    x = (x | (x << 32)) & 0x001f_0000_0000_ffff;
-    x = (x | (x << 16)) & 0x001f_0000_ff00_00ff;
-    x = (x | (x << 8)) & 0x100f_00f0_0f00_f00f;
-    x = (x | (x << 4)) & 0x10c3_0c30_c30c_30c3;
-    x = (x | (x << 2)) & 0x1249_2492_4924_9249;
-    x
-}
-
 /// Morton (Z-order) insertion order of the points (ties broken by index).
 fn morton_order(p: &[[f64; 3]]) -> Vec<u32> {
     let mut lo = [f64::INFINITY; 3];
@@ -83,7 +74,7 @@ fn morton_order(p: &[[f64; 3]]) -> Vec<u32> {
         .map(|k| {
             let w = hi[k] - lo[k];
             if w > 0.0 {
-                ((1u64 << 21) - 1) as f64 / w
+                MORTON_MAX as f64 / w
             } else {
                 0.0
             }
@@ -93,12 +84,8 @@ fn morton_order(p: &[[f64; 3]]) -> Vec<u32> {
         .iter()
         .enumerate()
         .map(|(i, q)| {
-            let mut key = 0u64;
-            for k in 0..3 {
-                let v = ((q[k] - lo[k]) * scale[k]) as u64;
-                key |= spread3(v) << k;
-            }
-            (key, i as u32)
+            let cell = std::array::from_fn(|k| ((q[k] - lo[k]) * scale[k]) as u64);
+            (morton_key(cell), i as u32)
         })
         .collect();
     keys.sort_unstable();
@@ -116,22 +103,14 @@ struct Tri<'a> {
     tested: Vec<u32>,
     free: Vec<u32>,
     last: u32,
-    rng: u64,
+    /// Varies the walk's face order (deterministic).
+    rng: XorShift64Star,
 }
 
 impl Tri<'_> {
     #[inline(always)]
     fn pt(&self, v: u32) -> &[f64; 3] {
         &self.p[v as usize]
-    }
-
-    #[inline(always)]
-    fn next_rand(&mut self) -> u64 {
-        // xorshift64*: deterministic, only used to vary the walk's face order.
-        self.rng ^= self.rng >> 12;
-        self.rng ^= self.rng << 25;
-        self.rng ^= self.rng >> 27;
-        self.rng.wrapping_mul(0x2545_f491_4f6c_dd1d)
     }
 
     /// Orientation of tet `t` with vertex slot `k` replaced by point `q`.
@@ -243,7 +222,7 @@ impl Tri<'_> {
             if self.inf_slot(t).is_some() {
                 return t as u32;
             }
-            let off = (self.next_rand() >> 33) as usize;
+            let off = (self.rng.next_u64() >> 33) as usize;
             for r in 0..4 {
                 let k = (off + r) & 3;
                 if self.orient_sub(t, k, q) < 0.0 {
@@ -330,7 +309,7 @@ pub fn tetrahedralize(points: &[DVec3]) -> Result<(Vec<[u32; 4]>, DelaunayInfo),
         tested: Vec::with_capacity(7 * p.len() + 16),
         free: Vec::new(),
         last: 0,
-        rng: 0x9e37_79b9_7f4a_7c15,
+        rng: XorShift64Star::new(0x9e37_79b9_7f4a_7c15),
     };
     let first = tri.alloc(t0);
     let mut made = vec![first];

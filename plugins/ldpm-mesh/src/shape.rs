@@ -12,6 +12,7 @@
 //! machine.
 
 use glam::{DVec2, DVec3};
+use ldpm_engine::rng::{mix64, unit_f64};
 use serde::Deserialize;
 
 /// A solid region of space: the domain of a specimen.
@@ -285,17 +286,15 @@ impl Profile {
     }
 }
 
-/// A deterministic number in [−1, 1) from three integers (splitmix64 finaliser).
+/// A deterministic number in [−1, 1) from three integers (the SplitMix64 finaliser
+/// [`mix64`] of a linear combination of them).
 pub fn hash_unit(a: u64, b: u64, c: u64) -> f64 {
-    let mut z = a
+    let z = a
         .wrapping_mul(0x9e37_79b9_7f4a_7c15)
         .wrapping_add(b.wrapping_mul(0xbf58_476d_1ce4_e5b9))
         .wrapping_add(c.wrapping_mul(0x94d0_49bb_1331_11eb))
         .wrapping_add(0x2545_f491_4f6c_dd1d);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    2.0 * unit_f64(mix64(z)) - 1.0
 }
 
 /// Relative in-surface jitter of surface points (± this fraction of the spacing).
