@@ -30,6 +30,7 @@
 use crate::material::{FacetPoint, Material, MaterialKernel};
 use crate::registry::{with_registry, Registration, Registry, Spec};
 use crate::rng::XorShift64Star;
+use nalgebra::{Matrix3x4, Vector3};
 use std::sync::Arc;
 
 /// Settings of the generic checks.
@@ -84,13 +85,16 @@ fn fresh<M: Material + ?Sized>(law: &M, p: &FacetPoint) -> [f64; 3] {
     law.stress(p, &mut h)
 }
 
+/// A traction Jacobian ∂(σ_N, σ_M, σ_L)/∂(ε_N, ε_M, ε_L, ε_V) [Pa]: row = traction component,
+/// column = strain.
+pub type TangentMatrix = Matrix3x4<f64>;
+
 /// Finite-difference Jacobian ∂σ_i/∂(ε_N, ε_M, ε_L, ε_V)_j of the traction at `p`, each
 /// evaluation on a fresh history (central differences with step `h`).
-pub fn fd_jacobian<M: Material + ?Sized>(law: &M, p: &FacetPoint, h: f64) -> [[f64; 4]; 3] {
-    let mut j = [[0.0; 4]; 3];
+pub fn fd_jacobian<M: Material + ?Sized>(law: &M, p: &FacetPoint, h: f64) -> TangentMatrix {
+    let mut j = TangentMatrix::zeros();
     for c in 0..4 {
-        let mut a = *p;
-        let mut b = *p;
+        let (mut a, mut b) = (*p, *p);
         if c < 3 {
             a.strain[c] += h;
             b.strain[c] -= h;
@@ -98,15 +102,14 @@ pub fn fd_jacobian<M: Material + ?Sized>(law: &M, p: &FacetPoint, h: f64) -> [[f
             a.volumetric_strain += h;
             b.volumetric_strain -= h;
         }
-        let (sa, sb) = (fresh(law, &a), fresh(law, &b));
-        for (r, row) in j.iter_mut().enumerate() {
-            row[c] = (sa[r] - sb[r]) / (2.0 * h);
-        }
+        let (sa, sb) = (Vector3::from(fresh(law, &a)), Vector3::from(fresh(law, &b)));
+        j.set_column(c, &((sa - sb) / (2.0 * h)));
     }
     j
 }
 
-/// Check the FD tangent against `tangent` at random points of amplitude `elastic_strain`.
+/// Check the FD tangent against `tangent` (rows σ_N, σ_M, σ_L; columns ε_N, ε_M, ε_L, ε_V) at
+/// random points of amplitude `elastic_strain`.
 pub fn check_tangent<M: Material, F: Fn(&M, &FacetPoint) -> [[f64; 4]; 3]>(
     law: &M,
     cfg: &CheckConfig,
@@ -130,18 +133,19 @@ pub fn check_tangent<M: Material, F: Fn(&M, &FacetPoint) -> [[f64; 4]; 3]>(
             dt: cfg.dt,
         };
         let j = fd_jacobian(law, &p, a * 1e-3);
-        let t = tangent(law, &p);
-        for r in 0..3 {
-            for c in 0..4 {
-                let err = (j[r][c] - t[r][c]).abs();
-                assert!(
-                    err <= cfg.tangent_tol * scale,
-                    "tangent[{r}][{c}] = {} but finite differences give {} at {p:?}",
-                    t[r][c],
-                    j[r][c]
-                );
-            }
-        }
+        let documented = tangent(law, &p);
+        let t = TangentMatrix::from_fn(|r, c| documented[r][c]);
+        assert!(
+            j.iter().chain(t.iter()).all(|x| x.is_finite()),
+            "tangent {t} or its finite differences {j} not finite at {p:?}"
+        );
+        let (r, c) = (j - t).iamax_full();
+        assert!(
+            (j[(r, c)] - t[(r, c)]).abs() <= cfg.tangent_tol * scale,
+            "tangent[{r}][{c}] = {} but finite differences give {} at {p:?}",
+            t[(r, c)],
+            j[(r, c)]
+        );
     }
 }
 
@@ -442,6 +446,23 @@ mod tests {
         default_spec: Some("Lin()");
         config: CheckConfig::new(1e-4, 1e-3);
         tangent: |l: &Lin, _p: &FacetPoint| [[l.e, 0.0, 0.0, 0.0], [0.0, 0.5 * l.e, 0.0, 0.0], [0.0, 0.0, 0.5 * l.e, 0.0]];
+    }
+
+    #[test]
+    fn fd_jacobian_of_a_linear_law_is_its_moduli() {
+        let p = FacetPoint {
+            strain: [1e-4, -2e-4, 3e-4],
+            volumetric_strain: 1e-4,
+            length: 0.01,
+            dt: 1e-6,
+        };
+        let j = fd_jacobian(&Lin { e: 2e9 }, &p, 1e-7);
+        let want = TangentMatrix::new(
+            2e9, 0.0, 0.0, 0.0, //
+            0.0, 1e9, 0.0, 0.0, //
+            0.0, 0.0, 1e9, 0.0,
+        );
+        assert!((j - want).abs().max() <= 1e-6 * 2e9, "{j}");
     }
 
     #[test]
