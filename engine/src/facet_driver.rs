@@ -264,14 +264,13 @@ impl FacetResponse {
     /// Header of [`FacetResponse::write_csv`]: column names with units.
     pub const CSV_HEADER: &'static str = "step,time_s,eps_n,eps_m,eps_l,eps_v,sigma_n_pa,sigma_m_pa,sigma_l_pa,work_j_m2,stored_j_m2,dissipated_j_m2,damage,crack_opening_m";
 
-    /// Write the curve as CSV (header [`FacetResponse::CSV_HEADER`], one row per point).
-    pub fn write_csv<W: std::io::Write>(&self, mut w: W) -> std::io::Result<()> {
-        writeln!(w, "{}", Self::CSV_HEADER)?;
+    /// Write the curve as CSV (header [`FacetResponse::CSV_HEADER`], one row per point; the
+    /// step as an integer, every other value in the shortest round-trip form `{:e}`).
+    pub fn write_csv<W: std::io::Write>(&self, w: W) -> std::io::Result<()> {
+        let mut out = crate::output::csv_writer(w);
+        out.write_record(Self::CSV_HEADER.split(','))?;
         for p in &self.points {
-            writeln!(
-                w,
-                "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e}",
-                p.step,
+            let values = [
                 p.time,
                 p.strain[0],
                 p.strain[1],
@@ -284,10 +283,15 @@ impl FacetResponse {
                 p.stored,
                 p.dissipated,
                 p.damage,
-                p.crack_opening
-            )?;
+                p.crack_opening,
+            ];
+            out.write_field(p.step.to_string())?;
+            for v in values {
+                out.write_field(format!("{v:e}"))?;
+            }
+            out.write_record(None::<&[u8]>)?;
         }
-        Ok(())
+        out.flush()
     }
 }
 
@@ -489,6 +493,17 @@ mod tests {
         r.write_csv(&mut buf).unwrap();
         let text = String::from_utf8(buf).unwrap();
         assert_eq!(text.lines().count(), 7);
-        assert_eq!(text.lines().next().unwrap().split(',').count(), 14);
+        assert_eq!(text.lines().next().unwrap(), FacetResponse::CSV_HEADER);
+        let last = text.lines().last().unwrap();
+        let p = r.points.last().unwrap();
+        let want: Vec<String> = [
+            p.step.to_string(),
+            format!("{:e}", p.time),
+            format!("{:e}", p.strain[0]),
+        ]
+        .to_vec();
+        assert_eq!(last.split(',').take(3).collect::<Vec<_>>(), want);
+        assert_eq!(last.split(',').count(), 14);
+        assert!(text.ends_with('\n') && !text.contains('\r'));
     }
 }

@@ -3,15 +3,20 @@
 //! a `.pvd` series for ParaView, and the JSON run summary. Every writer flushes what it has written, so a run that stops keeps
 //! its files up to the stop.
 
+use base64::engine::general_purpose::STANDARD as BASE64;
+use base64::Engine as _;
 use glam::DVec3;
 use std::fmt::Write as _;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// A CSV file written row by row and flushed after each row.
+/// A CSV file written row by row (with the `csv` crate) and flushed after each row.
 pub struct CsvWriter {
-    out: BufWriter<File>,
+    out: csv::Writer<File>,
+    /// One formatted field, reused for every field (capacity for the longest `{:e}` of an
+    /// f64, so rows allocate nothing).
+    field: Vec<u8>,
     /// Path of the file.
     pub path: PathBuf,
 }
@@ -22,29 +27,43 @@ impl CsvWriter {
         let f =
             File::create(path).map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
         let mut w = CsvWriter {
-            out: BufWriter::new(f),
+            out: csv_writer(f),
+            field: Vec::with_capacity(32),
             path: path.to_path_buf(),
         };
-        w.line(&columns.join(","))?;
+        let r = w.out.write_record(columns);
+        w.finish_row(r)?;
         Ok(w)
     }
-    fn line(&mut self, s: &str) -> Result<(), String> {
-        writeln!(self.out, "{s}")
+    /// Flush a finished row, naming the file in an error.
+    fn finish_row(&mut self, written: csv::Result<()>) -> Result<(), String> {
+        written
+            .map_err(std::io::Error::from)
             .and_then(|_| self.out.flush())
             .map_err(|e| format!("{}: write failed: {e}", self.path.display()))
     }
-    /// Write one row of numbers (shortest round-trip representation).
-    /// Formats straight into the buffered file: no allocation.
+    /// Write one row of numbers (shortest round-trip representation, `{:e}`). Each number is
+    /// formatted into one reused buffer and handed to the CSV writer as a pre-formatted
+    /// field: no allocation.
     pub fn row(&mut self, values: &[f64]) -> Result<(), String> {
         let mut r = Ok(());
-        for (k, v) in values.iter().enumerate() {
-            let sep = if k > 0 { "," } else { "" };
-            r = r.and_then(|_| write!(self.out, "{sep}{v:e}"));
+        for v in values {
+            self.field.clear();
+            // Writing into a Vec<u8> cannot fail.
+            let _ = write!(self.field, "{v:e}");
+            r = r.and_then(|_| self.out.write_field(&self.field));
         }
-        r.and_then(|_| writeln!(self.out))
-            .and_then(|_| self.out.flush())
-            .map_err(|e| format!("{}: write failed: {e}", self.path.display()))
+        let r = r.and_then(|_| self.out.write_record(None::<&[u8]>));
+        self.finish_row(r)
     }
+}
+
+/// The project's CSV dialect: comma-separated, `\n`-terminated, fields quoted only when they
+/// must be.
+pub fn csv_writer<W: Write>(w: W) -> csv::Writer<W> {
+    csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(w)
 }
 
 /// Particle fields of one snapshot.
@@ -75,28 +94,6 @@ pub struct FacetSnapshot<'a> {
     pub stress: &'a [[f64; 3]],
 }
 
-/// Standard base64 (RFC 4648) of `bytes`, appended to `out`.
-fn base64(bytes: &[u8], out: &mut String) {
-    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    for c in bytes.chunks(3) {
-        let n = (c[0] as u32) << 16
-            | (*c.get(1).unwrap_or(&0) as u32) << 8
-            | *c.get(2).unwrap_or(&0) as u32;
-        out.push(T[(n >> 18) as usize & 63] as char);
-        out.push(T[(n >> 12) as usize & 63] as char);
-        out.push(if c.len() > 1 {
-            T[(n >> 6) as usize & 63] as char
-        } else {
-            '='
-        });
-        out.push(if c.len() > 2 {
-            T[n as usize & 63] as char
-        } else {
-            '='
-        });
-    }
-}
-
 /// One inline binary DataArray (VTK XML "binary": base64 of a UInt64 byte count, then the
 /// little-endian values).
 fn binary_array(s: &mut String, ty: &str, name: &str, comps: usize, raw: &[u8]) {
@@ -107,7 +104,7 @@ fn binary_array(s: &mut String, ty: &str, name: &str, comps: usize, raw: &[u8]) 
     let mut bytes = Vec::with_capacity(8 + raw.len());
     bytes.extend_from_slice(&(raw.len() as u64).to_le_bytes());
     bytes.extend_from_slice(raw);
-    base64(&bytes, s);
+    BASE64.encode_string(&bytes, s);
     s.push_str("\n</DataArray>\n");
 }
 
@@ -226,19 +223,36 @@ mod tests {
     use super::*;
 
     #[test]
-    fn base64_matches_rfc_4648_vectors() {
-        for (raw, enc) in [
-            ("", ""),
-            ("f", "Zg=="),
-            ("fo", "Zm8="),
-            ("foo", "Zm9v"),
-            ("foob", "Zm9vYg=="),
-            ("fooba", "Zm9vYmE="),
-            ("foobar", "Zm9vYmFy"),
-        ] {
-            let mut s = String::new();
-            base64(raw.as_bytes(), &mut s);
-            assert_eq!(s, enc);
-        }
+    fn binary_array_is_a_byte_count_then_the_bytes_in_base64() {
+        // UInt64 count 3 (little-endian) then 1, 2, 3: 0300000000000000 010203.
+        let mut s = String::new();
+        binary_array(&mut s, "UInt8", "types", 1, &[1, 2, 3]);
+        assert_eq!(
+            s,
+            "<DataArray type=\"UInt8\" Name=\"types\" NumberOfComponents=\"1\" format=\"binary\">\nAwAAAAAAAAABAgM=\n</DataArray>\n"
+        );
+    }
+
+    #[test]
+    fn csv_rows_are_the_shortest_round_trip_numbers() {
+        let dir = std::env::temp_dir().join(format!("ldpm-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("h.csv");
+        let mut w = CsvWriter::create(&path, &["time".into(), "F top".into()]).unwrap();
+        w.row(&[0.0, -0.0]).unwrap();
+        w.row(&[4e-7, 1.0 / 3.0]).unwrap();
+        w.row(&[f64::INFINITY, f64::NAN]).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text,
+            "time,F top\n0e0,-0e0\n4e-7,3.333333333333333e-1\ninf,NaN\n"
+        );
+        // A row of another length is refused (the history stays rectangular).
+        let e = w.row(&[1.0]).unwrap_err();
+        assert!(
+            e.starts_with(&format!("{}: write failed", path.display())),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
