@@ -91,84 +91,17 @@ impl Assembly {
         facets: &FacetSet,
         ranges: &[MaterialRange],
     ) -> Self {
-        let nf = facets.len();
-        let chunk = chunk_len(nf);
-        let mut slots = vec![[0u16; 2]; nf];
-        let mut mark = vec![u32::MAX; np];
-        let mut slot_of = vec![0u16; np];
-        let mut flat: Vec<u32> = Vec::with_capacity(nf / 4 + 16);
-        let mut flat_start = vec![0usize];
-        let mut chunk_slots = Vec::new();
-        let mut range_chunks = Vec::with_capacity(ranges.len());
-        let mut cid = 0u32;
-        for r in ranges {
-            let first = cid as usize;
-            let mut pad = 0;
-            let mut a = r.start;
-            while a < r.end {
-                let b = (a + chunk).min(r.end);
-                let base = flat.len();
-                for (k, sl) in slots.iter_mut().enumerate().take(b).skip(a) {
-                    for (side, p) in [facets.i[k], facets.j[k]].into_iter().enumerate() {
-                        let p = p as usize;
-                        if mark[p] != cid {
-                            mark[p] = cid;
-                            slot_of[p] = (flat.len() - base) as u16;
-                            flat.push(p as u32);
-                        }
-                        sl[side] = slot_of[p];
-                    }
-                }
-                let used = flat.len() - base;
-                chunk_slots.push(used as u32);
-                flat_start.push(flat.len());
-                pad = pad.max(used);
-                cid += 1;
-                a = b;
-            }
-            range_chunks.push(RangeChunks {
-                first_chunk: first,
-                chunks: cid as usize - first,
-                pad,
-                slot_base: 0,
-            });
-        }
-        let mut total = 0;
-        for rc in &mut range_chunks {
-            rc.slot_base = total;
-            total += rc.chunks * rc.pad;
-        }
-        let mut slot_particle = vec![u32::MAX; total];
-        for rc in &range_chunks {
-            for c in 0..rc.chunks {
-                let cc = rc.first_chunk + c;
-                let src = &flat[flat_start[cc]..flat_start[cc + 1]];
-                let at = rc.slot_base + c * rc.pad;
-                slot_particle[at..at + src.len()].copy_from_slice(src);
-            }
-        }
-        let mut count = vec![0u32; np + 1];
-        for &p in slot_particle.iter().filter(|&&p| p != u32::MAX) {
-            count[p as usize + 1] += 1;
-        }
-        for p in 0..np {
-            count[p + 1] += count[p];
-        }
-        let part_offsets = count.clone();
-        let mut fill = count;
-        let mut part_slots = vec![0u32; part_offsets[np] as usize];
-        for (s, &p) in slot_particle.iter().enumerate() {
-            if p != u32::MAX {
-                part_slots[fill[p as usize] as usize] = s as u32;
-                fill[p as usize] += 1;
-            }
-        }
+        let chunk = chunk_len(facets.len());
+        let cut = ChunkCut::new(np, chunk, facets, ranges);
+        let slot_particle = cut.padded_slot_particles();
+        let (part_offsets, part_slots) = particle_slots(np, &slot_particle);
+        let total = slot_particle.len();
         Assembly {
             chunk,
-            slots,
-            ranges: range_chunks,
+            slots: cut.slots,
+            ranges: cut.ranges,
             slot_particle,
-            chunk_slots,
+            chunk_slots: cut.chunk_slots,
             part_offsets,
             part_slots,
             slot_u: vec![0.0; total * ndof],
@@ -198,6 +131,119 @@ impl Assembly {
                 * size_of::<u32>()
             + (self.slot_u.capacity() + self.slot_f.capacity()) * size_of::<f64>()
     }
+}
+
+/// The ranges cut into chunks of `chunk` facets, with the slots of every chunk.
+struct ChunkCut {
+    /// Per facet: the slots of its particles i and j in its chunk.
+    slots: Vec<[u16; 2]>,
+    /// The particles of every chunk in slot order, chunk after chunk.
+    flat: Vec<u32>,
+    /// Start of each chunk's particles in `flat` (chunks + 1 entries).
+    flat_start: Vec<usize>,
+    /// Slots used by each chunk.
+    chunk_slots: Vec<u32>,
+    /// Per range: its chunks, their slot stride and first slot.
+    ranges: Vec<RangeChunks>,
+}
+
+impl ChunkCut {
+    /// Cut every range of `facets` (local particle ids, `np` particles) into chunks and
+    /// number each chunk's particles as slots in the order first seen; then give every range
+    /// its slot stride (the most slots a chunk of it uses) and its first slot.
+    fn new(np: usize, chunk: usize, facets: &FacetSet, ranges: &[MaterialRange]) -> Self {
+        let nf = facets.len();
+        let mut cut = ChunkCut {
+            slots: vec![[0u16; 2]; nf],
+            flat: Vec::with_capacity(nf / 4 + 16),
+            flat_start: vec![0usize],
+            chunk_slots: Vec::new(),
+            ranges: Vec::with_capacity(ranges.len()),
+        };
+        // `mark[p]` is the last chunk that gave particle p a slot, `slot_of[p]` that slot.
+        let mut mark = vec![u32::MAX; np];
+        let mut slot_of = vec![0u16; np];
+        let mut cid = 0u32;
+        for r in ranges {
+            let first = cid as usize;
+            let mut pad = 0;
+            let mut a = r.start;
+            while a < r.end {
+                let b = (a + chunk).min(r.end);
+                let base = cut.flat.len();
+                for (k, sl) in cut.slots.iter_mut().enumerate().take(b).skip(a) {
+                    for (side, p) in [facets.i[k], facets.j[k]].into_iter().enumerate() {
+                        let p = p as usize;
+                        if mark[p] != cid {
+                            mark[p] = cid;
+                            slot_of[p] = (cut.flat.len() - base) as u16;
+                            cut.flat.push(p as u32);
+                        }
+                        sl[side] = slot_of[p];
+                    }
+                }
+                let used = cut.flat.len() - base;
+                cut.chunk_slots.push(used as u32);
+                cut.flat_start.push(cut.flat.len());
+                pad = pad.max(used);
+                cid += 1;
+                a = b;
+            }
+            cut.ranges.push(RangeChunks {
+                first_chunk: first,
+                chunks: cid as usize - first,
+                pad,
+                slot_base: 0,
+            });
+        }
+        let mut total = 0;
+        for rc in &mut cut.ranges {
+            rc.slot_base = total;
+            total += rc.chunks * rc.pad;
+        }
+        cut
+    }
+
+    /// The local particle of every slot, chunks padded to their range's stride with
+    /// `u32::MAX`.
+    fn padded_slot_particles(&self) -> Vec<u32> {
+        let total = self
+            .ranges
+            .last()
+            .map_or(0, |rc| rc.slot_base + rc.chunks * rc.pad);
+        let mut slot_particle = vec![u32::MAX; total];
+        for rc in &self.ranges {
+            for c in 0..rc.chunks {
+                let cc = rc.first_chunk + c;
+                let src = &self.flat[self.flat_start[cc]..self.flat_start[cc + 1]];
+                let at = rc.slot_base + c * rc.pad;
+                slot_particle[at..at + src.len()].copy_from_slice(src);
+            }
+        }
+        slot_particle
+    }
+}
+
+/// Particle → slots in CSR form: (offsets, length `np` + 1; the slots of each particle,
+/// ascending, which is the fixed summation order).
+fn particle_slots(np: usize, slot_particle: &[u32]) -> (Vec<u32>, Vec<u32>) {
+    let mut count = vec![0u32; np + 1];
+    for &p in slot_particle.iter().filter(|&&p| p != u32::MAX) {
+        count[p as usize + 1] += 1;
+    }
+    for p in 0..np {
+        count[p + 1] += count[p];
+    }
+    let part_offsets = count.clone();
+    let mut fill = count;
+    let mut part_slots = vec![0u32; part_offsets[np] as usize];
+    for (s, &p) in slot_particle.iter().enumerate() {
+        if p != u32::MAX {
+            part_slots[fill[p as usize] as usize] = s as u32;
+            fill[p as usize] += 1;
+        }
+    }
+    (part_offsets, part_slots)
 }
 
 /// What every chunk of one force evaluation reads.
@@ -407,5 +453,98 @@ impl MortonCube {
                 .map(|&k| (self.key(centroid[k as usize]), k)),
         );
         order.sort_unstable();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Facets with only their particle pairs set (all the layout reads).
+    fn pairs(p: &[(u32, u32)]) -> FacetSet {
+        FacetSet {
+            i: p.iter().map(|q| q.0).collect(),
+            j: p.iter().map(|q| q.1).collect(),
+            ..FacetSet::default()
+        }
+    }
+
+    fn range(material: usize, start: usize, end: usize) -> MaterialRange {
+        MaterialRange {
+            material,
+            start,
+            end,
+            history_offset: 0,
+        }
+    }
+
+    #[test]
+    fn slots_map_back_to_the_particles_and_every_slot_is_summed_once() {
+        // Two ranges; the second spans several chunks (chunk_len is MAX_CHUNK here, so use a
+        // long second range).
+        let np = 500;
+        let mut p: Vec<(u32, u32)> = (0..40).map(|k| (k % 7, 7 + k % 11)).collect();
+        p.extend((0..2 * MAX_CHUNK as u32 + 5).map(|k| (k % np, (k * 31 + 3) % np)));
+        let facets = pairs(&p);
+        let ranges = [range(0, 0, 40), range(1, 40, p.len())];
+        let a = Assembly::build(np as usize, 6, &facets, &ranges);
+        assert_eq!(a.chunk, MAX_CHUNK);
+        assert_eq!(a.ranges.len(), 2);
+        assert_eq!(a.ranges[0].chunks, 1);
+        assert_eq!(a.ranges[1].chunks, 3);
+        assert_eq!(a.n_chunks(), 4);
+        for (r, rc) in ranges.iter().zip(&a.ranges) {
+            for c in 0..rc.chunks {
+                let used = a.chunk_slots[rc.first_chunk + c] as usize;
+                assert!(used <= rc.pad);
+                let at = rc.slot_base + c * rc.pad;
+                let sp = &a.slot_particle[at..at + rc.pad];
+                assert!(sp[used..].iter().all(|&q| q == u32::MAX), "padding");
+                let (fa, fb) = (
+                    r.start + c * a.chunk,
+                    (r.start + (c + 1) * a.chunk).min(r.end),
+                );
+                for k in fa..fb {
+                    let [si, sj] = a.slots[k];
+                    assert_eq!(sp[si as usize], facets.i[k], "facet {k} slot i");
+                    assert_eq!(sp[sj as usize], facets.j[k], "facet {k} slot j");
+                }
+            }
+        }
+        // CSR: each used slot appears once, under its own particle, in ascending order.
+        let mut seen = vec![false; a.slot_particle.len()];
+        for q in 0..np as usize {
+            let own = &a.part_slots[a.part_offsets[q] as usize..a.part_offsets[q + 1] as usize];
+            assert!(own.windows(2).all(|w| w[0] < w[1]));
+            for &s in own {
+                assert_eq!(a.slot_particle[s as usize], q as u32);
+                assert!(!std::mem::replace(&mut seen[s as usize], true));
+            }
+        }
+        let used: usize = a.chunk_slots.iter().map(|&u| u as usize).sum();
+        assert_eq!(a.n_slots(), used);
+        assert_eq!(seen.iter().filter(|&&s| s).count(), used);
+    }
+
+    #[test]
+    fn morton_sort_keeps_the_range_and_orders_by_key_then_id() {
+        let centroid: Vec<DVec3> = [
+            (0.9, 0.9, 0.9),
+            (0.0, 0.0, 0.0),
+            (0.1, 0.0, 0.0),
+            (0.0, 0.0, 0.0),
+            (0.5, 0.5, 0.5),
+        ]
+        .iter()
+        .map(|&(x, y, z)| DVec3::new(x, y, z))
+        .collect();
+        let cube = MortonCube::around(centroid.iter().copied());
+        let mut order = vec![(7, 7)];
+        cube.sort_range(&[4, 3, 1, 0, 2], &range(0, 1, 5), &centroid, &mut order);
+        let ids: Vec<u32> = order.iter().map(|o| o.1).collect();
+        // Facet 0 is outside the range; 1 and 3 share a key (ties by id); 2 is next along x.
+        assert_eq!(ids, [1, 3, 2, 4]);
+        assert_eq!(cube.key(centroid[1]), 0);
+        assert_eq!(cube.key(DVec3::splat(0.9)), (1u64 << 63) - 1);
     }
 }

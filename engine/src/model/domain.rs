@@ -526,3 +526,192 @@ fn initial_velocities(model: &Model, numbering: &Numbering) -> Vec<(usize, f64)>
         .filter_map(|&(p, d, v)| numbering.dof(p, d).map(|dof| (dof, v)))
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::{ElasticModuli, FacetPoint, Material};
+    use crate::mesh::DofKind;
+    use crate::model::{Constraint, Load, Motion};
+
+    /// A linear law with one history value, initialised to the facet length.
+    struct Spring;
+    impl Material for Spring {
+        fn elastic_moduli(&self) -> ElasticModuli {
+            ElasticModuli {
+                normal: 1e9,
+                tangential: 1e9,
+            }
+        }
+        fn density(&self) -> f64 {
+            1.0
+        }
+        fn history_len(&self) -> usize {
+            1
+        }
+        fn init_history(&self, length: f64, history: &mut [f64]) {
+            history[0] = length;
+        }
+        fn stress(&self, p: &FacetPoint, _h: &mut [f64]) -> [f64; 3] {
+            p.strain.map(|e| 1e9 * e)
+        }
+    }
+
+    /// A chain of 5 particles along x (spacing 1, 2, 3, 4 m), facet k between k and k + 1.
+    fn chain() -> Model {
+        let x0: Vec<DVec3> = [0.0, 1.0, 3.0, 6.0, 10.0]
+            .iter()
+            .map(|&x| DVec3::new(x, 0.0, 0.0))
+            .collect();
+        let mut facets = FacetSet::default();
+        for k in 0..4u32 {
+            let (a, b) = (x0[k as usize], x0[k as usize + 1]);
+            let c = 0.5 * (a + b);
+            let (m, l) = crate::kinematics::facet_frame(DVec3::X);
+            facets.i.push(k);
+            facets.j.push(k + 1);
+            facets.n.push(DVec3::X);
+            facets.m.push(m);
+            facets.l.push(l);
+            facets.area.push(1.0);
+            facets.length.push((b - a).length());
+            facets.ri.push(c - a);
+            facets.rj.push(c - b);
+            facets.centroid.push(c);
+            facets.tet.push(NO_TET);
+            facets.model_id.push(k);
+        }
+        let ramp = |value| Ramp { value, ramp: 0.0 };
+        Model {
+            dofs: DofKind::Translational,
+            x0,
+            radius: vec![0.1; 5],
+            mass: vec![1.0, 2.0, 3.0, 4.0, 5.0],
+            inertia: vec![DVec3::ZERO; 5],
+            facets,
+            ranges: vec![MaterialRange {
+                material: 0,
+                start: 0,
+                end: 4,
+                history_offset: 0,
+            }],
+            materials: vec![Arc::new(Spring)],
+            material_names: vec!["Spring".into()],
+            tets: Vec::new(),
+            tet_volume: Vec::new(),
+            constraints: vec![
+                Constraint {
+                    particle: 3,
+                    dof: 0,
+                    motion: Motion::Fixed,
+                },
+                Constraint {
+                    particle: 0,
+                    dof: 1,
+                    motion: Motion::Fixed,
+                },
+                Constraint {
+                    particle: 3,
+                    dof: 0,
+                    motion: Motion::Velocity(ramp(2.0)),
+                },
+            ],
+            loads: vec![
+                Load {
+                    particle: 2,
+                    dof: 2,
+                    force: ramp(10.0),
+                },
+                Load {
+                    particle: 2,
+                    dof: 0,
+                    force: ramp(-4.0),
+                },
+            ],
+            initial_velocity: vec![(2, 1, 0.5), (4, 0, 9.0)],
+            sets: Default::default(),
+            facet_vertices: None,
+        }
+    }
+
+    #[test]
+    fn subset_renumbers_and_keeps_only_its_particles_boundary() {
+        let model = chain();
+        // Facets 2 and 1 (given out of order, 1 twice): particles 1, 2, 3; plus particle 0.
+        let d = Domain::subset(&model, &[2, 1, 1], &[0], &|p| {
+            if p == 2 {
+                0.25
+            } else {
+                1.0
+            }
+        });
+        assert_eq!(d.global, [0, 1, 2, 3]);
+        assert_eq!(d.facets.model_id, [1, 2]);
+        assert_eq!(d.facets.i, [1, 2]);
+        assert_eq!(d.facets.j, [2, 3]);
+        assert_eq!(d.ranges, [range(0, 0, 2, 0)]);
+        // History initialised per facet to its length.
+        assert_eq!(d.history, [2.0, 3.0]);
+        // Masses scaled by the share of particle 2 only.
+        assert_eq!(
+            d.mass,
+            [1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 0.75, 0.75, 0.75, 4.0, 4.0, 4.0]
+        );
+        assert_eq!(d.inv_mass[6], 1.0 / 0.75);
+        // DOF 0 of particle 3 is constrained twice: the last constraint wins; ascending DOFs.
+        let pd: Vec<(usize, Motion)> = d.prescribed.iter().map(|p| (p.dof, p.motion)).collect();
+        assert_eq!(
+            pd,
+            [
+                (1, Motion::Fixed),
+                (
+                    9,
+                    Motion::Velocity(Ramp {
+                        value: 2.0,
+                        ramp: 0.0
+                    })
+                )
+            ]
+        );
+        // Loads on particle 2 scaled by its share, in ascending DOF order.
+        let ld: Vec<(usize, f64)> = d.loads.iter().map(|l| (l.dof, l.force.value)).collect();
+        assert_eq!(ld, [(6, -1.0), (8, 2.5)]);
+        // Particle 4 is not in the domain: its initial velocity is dropped.
+        assert_eq!(d.initial_velocity, [(7, 0.5)]);
+        assert_eq!(d.assembly.n_chunks(), 1);
+        assert_eq!(d.sigma.len(), 2);
+    }
+
+    #[test]
+    fn whole_domain_forces_are_the_spring_forces() {
+        let model = chain();
+        let mut d = Domain::whole(&model);
+        assert_eq!(d.global, [0, 1, 2, 3, 4]);
+        // Stretch facet 1 (particles 1–2, length 2 m) by 1 mm: ε_N = 5e-4, σ_N = 5e5 Pa, A = 1.
+        let mut u = vec![0.0; 15];
+        u[6] = 1e-3;
+        let mut f = vec![0.0; 15];
+        d.internal_forces(&u, 1e-6, &mut f);
+        let mut want = vec![0.0; 15];
+        want[3] = -5e5;
+        want[6] = 5e5 - 1e9 * (-1e-3 / 3.0);
+        want[9] = 1e9 * (-1e-3 / 3.0);
+        for (a, b) in f.iter().zip(&want) {
+            assert!((a - b).abs() <= 1e-9 * 5e5, "{f:?} vs {want:?}");
+        }
+        assert_eq!(d.force_stats.evaluations, 1);
+        // Stored energy ½ Σ A ℓ σ ε.
+        let e = d.stored_energy(&u);
+        let want_e = 0.5 * 2.0 * 5e5 * 5e-4 + 0.5 * 3.0 * (1e9 * 1e-3 / 3.0) * (1e-3 / 3.0);
+        assert!((e - want_e).abs() <= 1e-12 * want_e, "{e} vs {want_e}");
+    }
+
+    fn range(material: usize, start: usize, end: usize, history_offset: usize) -> MaterialRange {
+        MaterialRange {
+            material,
+            start,
+            end,
+            history_offset,
+        }
+    }
+}
