@@ -6,6 +6,7 @@ use ldpm_elastic::Elastic;
 use ldpm_engine::build;
 use ldpm_engine::mesh::MeshData;
 use ldpm_engine::model::Domain;
+use nalgebra::DVector;
 use std::sync::Arc;
 
 /// Affine estimates of an elastic LDPM lattice: (E / E0, ν).
@@ -103,56 +104,41 @@ pub fn uniaxial(mesh: MeshData, e0: f64, alpha: f64) -> Apparent {
             }
         }
     }
-    let mut kmul = |v: &[f64], out: &mut [f64]| {
-        dom.internal_forces(v, 0.0, out);
+    // K·v on the free DOFs (rows of fixed DOFs zeroed).
+    let free = DVector::from_fn(ndof, |i, _| if fixed[i] { 0.0 } else { 1.0 });
+    let mut kmul = |v: &DVector<f64>| {
+        let mut out = DVector::zeros(ndof);
+        dom.internal_forces(v.as_slice(), 0.0, out.as_mut_slice());
+        out.component_mul(&free)
     };
-    // b = −K u_p on the free DOFs.
-    let mut fp = vec![0.0; ndof];
-    kmul(&up, &mut fp);
-    let mut r: Vec<f64> = (0..ndof)
-        .map(|i| if fixed[i] { 0.0 } else { -fp[i] })
-        .collect();
-    let bnorm = r.iter().map(|v| v * v).sum::<f64>().sqrt();
-    let mut u = vec![0.0; ndof];
-    let mut z: Vec<f64> = (0..ndof).map(|i| r[i] / diag[i]).collect();
+    let up = DVector::from_vec(up);
+    let diag = DVector::from_vec(diag);
+    // Jacobi-preconditioned CG for K u = −K u_p on the free DOFs.
+    let mut r = -kmul(&up);
+    let bnorm = r.norm();
+    let mut u = DVector::zeros(ndof);
+    let mut z = r.component_div(&diag);
     let mut p = z.clone();
-    let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-    let mut q = vec![0.0; ndof];
-    let mut it = 0;
-    let mut rel = 1.0;
+    let mut rz = r.dot(&z);
+    let (mut it, mut rel) = (0, 1.0);
     while it < 20000 {
-        kmul(&p, &mut q);
-        for i in 0..ndof {
-            if fixed[i] {
-                q[i] = 0.0;
-            }
-        }
-        let pq: f64 = p.iter().zip(&q).map(|(a, b)| a * b).sum();
-        let step = rz / pq;
-        for i in 0..ndof {
-            u[i] += step * p[i];
-            r[i] -= step * q[i];
-        }
+        let q = kmul(&p);
+        let step = rz / p.dot(&q);
+        u.axpy(step, &p, 1.0);
+        r.axpy(-step, &q, 1.0);
         it += 1;
-        rel = r.iter().map(|v| v * v).sum::<f64>().sqrt() / bnorm;
+        rel = r.norm() / bnorm;
         if rel < 1e-9 {
             break;
         }
-        for i in 0..ndof {
-            z[i] = r[i] / diag[i];
-        }
-        let rz2: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-        let beta = rz2 / rz;
+        z = r.component_div(&diag);
+        let rz2 = r.dot(&z);
+        p = &z + &p * (rz2 / rz);
         rz = rz2;
-        for i in 0..ndof {
-            p[i] = z[i] + beta * p[i];
-        }
     }
-    for i in 0..ndof {
-        u[i] += up[i];
-    }
+    let u = (u + up).as_slice().to_vec();
     let mut fint = vec![0.0; ndof];
-    kmul(&u, &mut fint);
+    dom.internal_forces(&u, 0.0, &mut fint);
     let reaction: f64 = far.iter().map(|&p| fint[6 * p]).sum();
     let reaction0: f64 = near.iter().map(|&p| fint[6 * p]).sum();
     assert!(
