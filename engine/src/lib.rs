@@ -9,7 +9,9 @@
 //! - [`sets`]: particle sets and material regions.
 //! - [`scenario`]: the RON scene file, validated before any work.
 //! - [`build`]: scene + mesh → [`model::Model`] (facet frames, masses, boundary conditions).
-//! - [`model`]: the model and its computational [`model::Domain`]s (force assembly).
+//! - [`model`]: the model and its computational [`model::Domain`]s: facet geometry
+//!   ([`model::facets`]), boundary time functions ([`model::boundary`]), the chunked force
+//!   assembly ([`model::assembly`]) and subdomains ([`model::domain`]).
 //! - [`kinematics`]: displacement jump and facet strains (§4).
 //! - [`material`]: the facet-law trait and the fused per-range kernel.
 //! - [`integrator`]: integrator and splitter traits, partitions, state, energy ledger.

@@ -49,7 +49,8 @@ pub struct RangeChunks {
 /// The force-assembly layout of a domain (DESIGN §9).
 ///
 /// Facets are sorted along a space-filling (Morton) curve inside each material range and cut
-/// into chunks of [`chunk_len`] facets (at most [`MAX_CHUNK`]). The particles a chunk touches are its *slots*, numbered in
+/// into chunks of a fixed number of facets (a power of two up to 4096, a function of the
+/// domain's facet count alone). The particles a chunk touches are its *slots*, numbered in
 /// the order first seen; each facet stores its two slot numbers. A force evaluation then
 /// 1. gathers the slots' DOFs from `u` into a small per-chunk buffer,
 /// 2. runs the fused material kernel over the chunk (strain → law → force), accumulating the

@@ -203,7 +203,7 @@ impl Domain {
     }
 
     /// External forces at time t [N] into `f_ext` (zero where nothing is applied).
-    pub(crate) fn external_forces(&self, t: f64, f_ext: &mut [f64]) {
+    pub fn external_forces(&self, t: f64, f_ext: &mut [f64]) {
         f_ext.fill(0.0);
         for l in &self.loads {
             f_ext[l.dof] += l.force.at(t);
