@@ -6,7 +6,7 @@
 //!   respect to (ε_N, ε_M, ε_L, ε_V), each evaluation on a fresh history, equals the tangent
 //!   the law documents (a closure given to the check);
 //! - **zero state**: zero strain gives zero traction and zero stored energy;
-//! - **dissipation**: along seeded random strain walks (small xorshift RNG, reproducible) the
+//! - **dissipation**: along seeded random strain walks ([`XorShift64Star`], reproducible) the
 //!   running dissipation W − ψ per unit volume, with W the trapezoidal work Σ ½(σ_old+σ_new)·Δε
 //!   of the energy ledger, is never negative, and tractions, ψ, damage and crack opening stay
 //!   finite (damage in [0, 1], ψ ≥ 0);
@@ -29,38 +29,8 @@
 
 use crate::material::{FacetPoint, Material, MaterialKernel};
 use crate::registry::{Registration, Registry};
-
-/// A tiny xorshift64* generator for reproducible random paths (no dependency).
-#[derive(Clone, Debug)]
-pub struct XorShift(u64);
-
-impl XorShift {
-    /// A generator from a non-zero seed (0 is replaced by a fixed constant).
-    pub fn new(seed: u64) -> Self {
-        XorShift(if seed == 0 {
-            0x9E37_79B9_7F4A_7C15
-        } else {
-            seed
-        })
-    }
-    /// Next raw value.
-    pub fn next_u64(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.0 = x;
-        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Uniform in [−1, 1).
-    pub fn symmetric(&mut self) -> f64 {
-        2.0 * self.uniform() - 1.0
-    }
-}
+use crate::rng::XorShift64Star;
+use nalgebra::{Matrix3x4, Vector3};
 
 /// Settings of the generic checks.
 #[derive(Clone, Debug, PartialEq)]
@@ -114,13 +84,16 @@ fn fresh<M: Material + ?Sized>(law: &M, p: &FacetPoint) -> [f64; 3] {
     law.stress(p, &mut h)
 }
 
+/// A traction Jacobian ∂(σ_N, σ_M, σ_L)/∂(ε_N, ε_M, ε_L, ε_V) [Pa]: row = traction component,
+/// column = strain.
+pub type TangentMatrix = Matrix3x4<f64>;
+
 /// Finite-difference Jacobian ∂σ_i/∂(ε_N, ε_M, ε_L, ε_V)_j of the traction at `p`, each
 /// evaluation on a fresh history (central differences with step `h`).
-pub fn fd_jacobian<M: Material + ?Sized>(law: &M, p: &FacetPoint, h: f64) -> [[f64; 4]; 3] {
-    let mut j = [[0.0; 4]; 3];
+pub fn fd_jacobian<M: Material + ?Sized>(law: &M, p: &FacetPoint, h: f64) -> TangentMatrix {
+    let mut j = TangentMatrix::zeros();
     for c in 0..4 {
-        let mut a = *p;
-        let mut b = *p;
+        let (mut a, mut b) = (*p, *p);
         if c < 3 {
             a.strain[c] += h;
             b.strain[c] -= h;
@@ -128,21 +101,20 @@ pub fn fd_jacobian<M: Material + ?Sized>(law: &M, p: &FacetPoint, h: f64) -> [[f
             a.volumetric_strain += h;
             b.volumetric_strain -= h;
         }
-        let (sa, sb) = (fresh(law, &a), fresh(law, &b));
-        for (r, row) in j.iter_mut().enumerate() {
-            row[c] = (sa[r] - sb[r]) / (2.0 * h);
-        }
+        let (sa, sb) = (Vector3::from(fresh(law, &a)), Vector3::from(fresh(law, &b)));
+        j.set_column(c, &((sa - sb) / (2.0 * h)));
     }
     j
 }
 
-/// Check the FD tangent against `tangent` at random points of amplitude `elastic_strain`.
+/// Check the FD tangent against `tangent` (rows σ_N, σ_M, σ_L; columns ε_N, ε_M, ε_L, ε_V) at
+/// random points of amplitude `elastic_strain`.
 pub fn check_tangent<M: Material, F: Fn(&M, &FacetPoint) -> [[f64; 4]; 3]>(
     law: &M,
     cfg: &CheckConfig,
     tangent: F,
 ) {
-    let mut rng = XorShift::new(cfg.seed ^ 0x7A9);
+    let mut rng = XorShift64Star::new(cfg.seed ^ 0x7A9);
     let scale = {
         let m = law.elastic_moduli();
         m.normal.abs().max(m.tangential.abs())
@@ -160,18 +132,19 @@ pub fn check_tangent<M: Material, F: Fn(&M, &FacetPoint) -> [[f64; 4]; 3]>(
             dt: cfg.dt,
         };
         let j = fd_jacobian(law, &p, a * 1e-3);
-        let t = tangent(law, &p);
-        for r in 0..3 {
-            for c in 0..4 {
-                let err = (j[r][c] - t[r][c]).abs();
-                assert!(
-                    err <= cfg.tangent_tol * scale,
-                    "tangent[{r}][{c}] = {} but finite differences give {} at {p:?}",
-                    t[r][c],
-                    j[r][c]
-                );
-            }
-        }
+        let documented = tangent(law, &p);
+        let t = TangentMatrix::from_fn(|r, c| documented[r][c]);
+        assert!(
+            j.iter().chain(t.iter()).all(|x| x.is_finite()),
+            "tangent {t} or its finite differences {j} not finite at {p:?}"
+        );
+        let (r, c) = (j - t).iamax_full();
+        assert!(
+            (j[(r, c)] - t[(r, c)]).abs() <= cfg.tangent_tol * scale,
+            "tangent[{r}][{c}] = {} but finite differences give {} at {p:?}",
+            t[(r, c)],
+            j[(r, c)]
+        );
     }
 }
 
@@ -213,7 +186,7 @@ pub struct DissipationStats {
 /// 1024 sub-steps, so the error of the trapezoidal rule across a kink of the law (a change of
 /// branch inside the step) is not mistaken for energy creation; the finest result is kept.
 pub fn check_dissipation<M: Material>(law: &M, cfg: &CheckConfig) -> DissipationStats {
-    let mut rng = XorShift::new(cfg.seed);
+    let mut rng = XorShift64Star::new(cfg.seed);
     let m = law.elastic_moduli();
     let e = m.normal.abs().max(m.tangential.abs());
     let scale = 0.5 * e * cfg.path_strain * cfg.path_strain;
@@ -471,17 +444,20 @@ mod tests {
     }
 
     #[test]
-    fn xorshift_is_reproducible_and_uniform() {
-        let mut a = XorShift::new(7);
-        let mut b = XorShift::new(7);
-        let mut mean = 0.0;
-        for _ in 0..10000 {
-            let x = a.uniform();
-            assert_eq!(x, b.uniform());
-            assert!((0.0..1.0).contains(&x));
-            mean += x / 10000.0;
-        }
-        assert!((mean - 0.5).abs() < 0.02);
+    fn fd_jacobian_of_a_linear_law_is_its_moduli() {
+        let p = FacetPoint {
+            strain: [1e-4, -2e-4, 3e-4],
+            volumetric_strain: 1e-4,
+            length: 0.01,
+            dt: 1e-6,
+        };
+        let j = fd_jacobian(&Lin { e: 2e9 }, &p, 1e-7);
+        let want = TangentMatrix::new(
+            2e9, 0.0, 0.0, 0.0, //
+            0.0, 1e9, 0.0, 0.0, //
+            0.0, 0.0, 1e9, 0.0,
+        );
+        assert!((j - want).abs().max() <= 1e-6 * 2e9, "{j}");
     }
 
     #[test]
