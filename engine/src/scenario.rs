@@ -729,11 +729,94 @@ impl Scene {
         path: &Path,
         dir: &Path,
     ) -> Result<Scene, SceneError> {
+        let c = Compiler { text, file };
+        c.validate(&scene)?;
+        let mesh = match mesh {
+            Some(m) => {
+                m.validate().map_err(|e| {
+                    c.err(
+                        &[Step::Field("mesh")],
+                        SceneErrorKind::Mesh,
+                        format!("mesh {}: {e}", scene.mesh.name),
+                    )
+                })?;
+                m
+            }
+            None => Scene::build_mesh(&scene, text, file, dir)?,
+        };
+        let sets = c.resolve_sets(&scene, &mesh.particles.position)?;
+        let dofs = mesh.dofs;
+        let mut model = c.build_model(&mut scene, mesh, &sets)?;
+        let prescribed = c.apply_boundary(&scene, &mut model, &sets, dofs)?;
+        let monitors = c.resolve_monitors(&scene, &sets, &prescribed, dofs)?;
+        Ok(Scene {
+            path: path.to_path_buf(),
+            file: scene,
+            model,
+            monitors,
+        })
+    }
+
+    /// The output folder: the scene's `output.dir`, else `out/<scene stem>`.
+    pub fn output_dir(&self) -> PathBuf {
+        self.file.output.dir.clone().unwrap_or_else(|| {
+            PathBuf::from("out").join(
+                self.path
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "run".into()),
+            )
+        })
+    }
+}
+
+/// The prescribed DOFs of a model: (particle, DOF) → kind of condition.
+type Prescribed = BTreeMap<(u32, u8), &'static str>;
+
+/// The stages of [`Scene::compile_with_mesh`] after parsing, each locating its errors at the
+/// offending value of the scene text: validate the references and settings, resolve the
+/// particle sets on the mesh, build the model, apply the boundary conditions and initial
+/// velocities, resolve the monitors.
+struct Compiler<'a> {
+    text: &'a str,
+    file: &'a str,
+}
+
+impl Compiler<'_> {
+    /// An error at the value `path` of the scene text.
+    fn err(&self, path: &[Step], kind: SceneErrorKind, message: String) -> SceneError {
+        SceneError::at_path(self.file, self.text, path, kind, message)
+    }
+
+    /// `Ok` when the set `s` is defined, else an error at `at` listing the sets.
+    fn known(&self, scene: &SceneFile, s: &str, at: &[Step]) -> Result<(), SceneError> {
+        if scene.sets.contains_key(s) {
+            return Ok(());
+        }
+        let names: Vec<&str> = scene.sets.keys().map(String::as_str).collect();
+        Err(self.err(
+            at,
+            SceneErrorKind::Set,
+            format!(
+                "unknown set '{s}', expected one of: {}",
+                if names.is_empty() {
+                    "(no sets defined)".to_string()
+                } else {
+                    names.join(", ")
+                }
+            ),
+        ))
+    }
+
+    /// Every reference and setting that needs no mesh: materials given, sets defined once and
+    /// valid, every named set defined, monitor names unique, compare keys are monitors, health
+    /// tolerances in range.
+    fn validate(&self, scene: &SceneFile) -> Result<(), SceneError> {
         use SceneErrorKind as K;
         use Step::{Field, Index, Key, Value};
-        let err = |path: &[Step], kind: SceneErrorKind, message: String| {
-            SceneError::at_path(file, text, path, kind, message)
-        };
+        let (text, file) = (self.text, self.file);
+        let err =
+            |path: &[Step], kind: SceneErrorKind, message: String| self.err(path, kind, message);
         if scene.materials.is_empty() {
             return Err(err(
                 &[Field("materials")],
@@ -766,25 +849,7 @@ impl Scene {
                 ));
             }
         }
-        let known = |s: &str, at: &[Step]| -> Result<(), SceneError> {
-            if scene.sets.contains_key(s) {
-                Ok(())
-            } else {
-                let names: Vec<&str> = scene.sets.keys().map(String::as_str).collect();
-                Err(err(
-                    at,
-                    K::Set,
-                    format!(
-                        "unknown set '{s}', expected one of: {}",
-                        if names.is_empty() {
-                            "(no sets defined)".to_string()
-                        } else {
-                            names.join(", ")
-                        }
-                    ),
-                ))
-            }
-        };
+        let known = |s: &str, at: &[Step]| self.known(scene, s, at);
         for (i, b) in scene.boundary.iter().enumerate() {
             let at = |f| [Field("boundary"), Index(i), Field(f)];
             match b {
@@ -857,25 +922,25 @@ impl Scene {
                 ),
             ));
         }
-        let mesh = match mesh {
-            Some(m) => {
-                m.validate().map_err(|e| {
-                    err(
-                        &[Field("mesh")],
-                        K::Mesh,
-                        format!("mesh {}: {e}", scene.mesh.name),
-                    )
-                })?;
-                m
-            }
-            None => Scene::build_mesh(&scene, text, file, dir)?,
-        };
+        Ok(())
+    }
+
+    /// The particles of every named set (none may be empty).
+    fn resolve_sets(
+        &self,
+        scene: &SceneFile,
+        positions: &[glam::DVec3],
+    ) -> Result<BTreeMap<String, Vec<u32>>, SceneError> {
+        use SceneErrorKind as K;
+        use Step::{Field, Value};
+        let err =
+            |path: &[Step], kind: SceneErrorKind, message: String| self.err(path, kind, message);
         // Resolve sets.
         let mut sets = BTreeMap::new();
         for (name, sel) in &scene.sets {
             let at = [Field("sets"), Value(name)];
             let ids = sel
-                .select(&mesh.particles.position)
+                .select(positions)
                 .map_err(|m| err(&at, K::Set, format!("set '{name}': {m}")))?;
             if ids.is_empty() {
                 return Err(err(
@@ -886,6 +951,21 @@ impl Scene {
             }
             sets.insert(name.clone(), ids);
         }
+        Ok(sets)
+    }
+
+    /// The model: facet frames, materials by region, masses (the materials move out of the
+    /// parsed scene into the model).
+    fn build_model(
+        &self,
+        scene: &mut SceneFile,
+        mesh: crate::mesh::MeshData,
+        sets: &BTreeMap<String, Vec<u32>>,
+    ) -> Result<Model, SceneError> {
+        use SceneErrorKind as K;
+        use Step::Field;
+        let err =
+            |path: &[Step], kind: SceneErrorKind, message: String| self.err(path, kind, message);
         let assign: Vec<MaterialAssign> = std::mem::take(&mut scene.materials)
             .into_iter()
             .map(|m| MaterialAssign {
@@ -894,34 +974,30 @@ impl Scene {
                 region: m.region,
             })
             .collect();
-        let dofs = mesh.dofs;
-        let mut model = build::model(mesh, &assign, &sets).map_err(|e| {
+        build::model(mesh, &assign, sets).map_err(|e| {
             let (at, kind) = match e {
                 ModelError::Mesh(_) | ModelError::ZeroVolumeTet { .. } => (Field("mesh"), K::Mesh),
                 _ => (Field("materials"), K::Material),
             };
             err(&[at], kind, e.to_string())
-        })?;
-        // Boundary conditions.
-        let check_dof = |d: Dof, what: &str, at: &[Step]| -> Result<(), SceneError> {
-            if dofs == DofKind::Translational && d.index() >= 3 {
-                Err(err(
-                    at,
-                    if what == "monitor" {
-                        K::Monitor
-                    } else {
-                        K::Boundary
-                    },
-                    format!(
-                        "{what}: DOF {} is a rotation but the mesh carries translations only",
-                        d.name()
-                    ),
-                ))
-            } else {
-                Ok(())
-            }
-        };
-        let mut prescribed: BTreeMap<(u32, u8), &'static str> = BTreeMap::new();
+        })
+    }
+
+    /// Fixed DOFs, prescribed velocities, loads and initial velocities; returns the prescribed
+    /// DOFs (a DOF prescribed twice is an error).
+    fn apply_boundary(
+        &self,
+        scene: &SceneFile,
+        model: &mut Model,
+        sets: &BTreeMap<String, Vec<u32>>,
+        dofs: DofKind,
+    ) -> Result<Prescribed, SceneError> {
+        use SceneErrorKind as K;
+        use Step::{Field, Index};
+        let err =
+            |path: &[Step], kind: SceneErrorKind, message: String| self.err(path, kind, message);
+        let check_dof = |d: Dof, what: &str, at: &[Step]| self.check_dof(dofs, d, what, at);
+        let mut prescribed: Prescribed = BTreeMap::new();
         for (i, b) in scene.boundary.iter().enumerate() {
             match b {
                 Boundary::Fixed { set, dofs: ds } => {
@@ -929,7 +1005,7 @@ impl Scene {
                         let at = [Field("boundary"), Index(i), Field("dofs"), Index(k)];
                         check_dof(d, "Fixed", &at)?;
                         for &p in &sets[set] {
-                            add_constraint(&mut model, &mut prescribed, p, d, Motion::Fixed)
+                            add_constraint(model, &mut prescribed, p, d, Motion::Fixed)
                                 .map_err(|m| err(&at, K::Boundary, m))?;
                         }
                     }
@@ -947,7 +1023,7 @@ impl Scene {
                         ramp: ramp.0,
                     };
                     for &p in &sets[set] {
-                        add_constraint(&mut model, &mut prescribed, p, *dof, Motion::Velocity(r))
+                        add_constraint(model, &mut prescribed, p, *dof, Motion::Velocity(r))
                             .map_err(|m| err(&at, K::Boundary, m))?;
                     }
                 }
@@ -983,6 +1059,43 @@ impl Scene {
                 model.initial_velocity.push((p, iv.dof.index(), iv.value));
             }
         }
+        Ok(prescribed)
+    }
+
+    /// A DOF the mesh carries (rotations need a mesh with rotational DOFs).
+    fn check_dof(&self, dofs: DofKind, d: Dof, what: &str, at: &[Step]) -> Result<(), SceneError> {
+        use SceneErrorKind as K;
+        if dofs == DofKind::Translational && d.index() >= 3 {
+            Err(self.err(
+                at,
+                if what == "monitor" {
+                    K::Monitor
+                } else {
+                    K::Boundary
+                },
+                format!(
+                    "{what}: DOF {} is a rotation but the mesh carries translations only",
+                    d.name()
+                ),
+            ))
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Every monitor with its particles (a reaction needs a prescribed DOF in its set).
+    fn resolve_monitors(
+        &self,
+        scene: &SceneFile,
+        sets: &BTreeMap<String, Vec<u32>>,
+        prescribed: &Prescribed,
+        dofs: DofKind,
+    ) -> Result<Vec<ResolvedMonitor>, SceneError> {
+        use SceneErrorKind as K;
+        use Step::{Field, Index};
+        let err =
+            |path: &[Step], kind: SceneErrorKind, message: String| self.err(path, kind, message);
+        let check_dof = |d: Dof, what: &str, at: &[Step]| self.check_dof(dofs, d, what, at);
         let mut monitors = Vec::new();
         for (i, m) in scene.monitors.iter().enumerate() {
             let (name, set, dof) = m.parts();
@@ -1013,24 +1126,7 @@ impl Scene {
                 dof: dof.index(),
             });
         }
-        Ok(Scene {
-            path: path.to_path_buf(),
-            file: scene,
-            model,
-            monitors,
-        })
-    }
-
-    /// The output folder: the scene's `output.dir`, else `out/<scene stem>`.
-    pub fn output_dir(&self) -> PathBuf {
-        self.file.output.dir.clone().unwrap_or_else(|| {
-            PathBuf::from("out").join(
-                self.path
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_else(|| "run".into()),
-            )
-        })
+        Ok(monitors)
     }
 }
 
