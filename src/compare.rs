@@ -383,43 +383,63 @@ pub fn markdown(rows: &[CompareRow]) -> String {
     s
 }
 
-/// The CSV file: one row per run, with the error of each quantity.
+/// The CSV file: one row per run, with the error of each quantity (written with the `csv`
+/// crate: fields with commas or quotes are quoted).
 pub fn csv(rows: &[CompareRow]) -> String {
     let mut qs: Vec<String> = rows.iter().flat_map(|r| r.errors.keys().cloned()).collect();
     qs.sort();
     qs.dedup();
-    let mut s = String::from("integrator,status,reference,pareto,steps,wall_s,cpu_s,error_l2,error_max,field_error,interface_energy");
+    let mut w = ldpm_engine::output::csv_writer(Vec::new());
+    let mut header: Vec<String> = [
+        "integrator",
+        "status",
+        "reference",
+        "pareto",
+        "steps",
+        "wall_s",
+        "cpu_s",
+        "error_l2",
+        "error_max",
+        "field_error",
+        "interface_energy",
+    ]
+    .map(String::from)
+    .to_vec();
     for q in &qs {
-        let _ = write!(s, ",{q}_l2,{q}_max");
+        header.push(format!("{q}_l2"));
+        header.push(format!("{q}_max"));
     }
-    s.push('\n');
+    let _ = w.write_record(&header);
     for r in rows {
-        let _ = write!(
-            s,
-            "\"{}\",{:?},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e}",
-            r.integrator.replace('"', "'"),
-            r.status,
-            r.reference,
-            r.pareto,
-            r.steps,
+        let mut rec = vec![
+            r.integrator.clone(),
+            format!("{:?}", r.status),
+            r.reference.to_string(),
+            r.pareto.to_string(),
+            r.steps.to_string(),
+        ];
+        for v in [
             r.wall_s,
             r.cpu_s,
             r.error_l2,
             r.error_max,
             r.field_error,
-            r.interface_energy
-        );
+            r.interface_energy,
+        ] {
+            rec.push(format!("{v:e}"));
+        }
         for q in &qs {
             match r.errors.get(q) {
                 Some(e) => {
-                    let _ = write!(s, ",{:e},{:e}", e.l2, e.max);
+                    rec.push(format!("{:e}", e.l2));
+                    rec.push(format!("{:e}", e.max));
                 }
-                None => s.push_str(",,"),
+                None => rec.extend([String::new(), String::new()]),
             }
         }
-        s.push('\n');
+        let _ = w.write_record(&rec);
     }
-    s
+    String::from_utf8(w.into_inner().unwrap_or_default()).unwrap_or_default()
 }
 
 fn escape(s: &str) -> String {

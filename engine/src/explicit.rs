@@ -487,13 +487,8 @@ mod tests {
     }
 
     fn data(n: usize) -> Data {
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut r = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = crate::rng::SplitMix64::new(0x9e37_79b9_7f4a_7c15);
+        let mut r = move || rng.uniform() - 0.5;
         let mut vec = |scale: f64| (0..n).map(|_| scale * r()).collect::<Vec<f64>>();
         let (u, v, a, f_int) = (vec(1e-3), vec(1.0), vec(1e4), vec(1e2));
         let mass: Vec<f64> = vec(1e-3).iter().map(|m| 1e-3 + m.abs()).collect();
