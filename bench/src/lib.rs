@@ -617,7 +617,7 @@ fn gc_speedup(
         };
         out.f = out.facets_s as f64 / out.facets.max(1) as f64;
         out.m = m as usize;
-        out.ideal = 1.0 / (out.f + (1.0 - out.f) / out.m as f64);
+        out.ideal = run::LevelSummary::speedup_ideal(&levels);
     }
     // The two runs advance side by side in blocks of simulated time (CD m·B fine steps, GC B
     // coarse steps), each block timed separately: a load that comes and goes on the machine

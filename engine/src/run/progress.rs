@@ -15,6 +15,8 @@ pub(crate) struct Progress {
     start: Instant,
     /// The bar, once the run has taken a second.
     bar: Option<ProgressBar>,
+    /// Last update of the bar.
+    last: Instant,
 }
 
 impl Progress {
@@ -25,36 +27,35 @@ impl Progress {
             n_steps,
             start: Instant::now(),
             bar: None,
+            last: Instant::now(),
         }
     }
 
-    /// After macro step `step`, at simulated time `t` [s].
+    /// After macro step `step`, at simulated time `t` [s]. Redraws at most five times a
+    /// second.
     pub fn tick(&mut self, step: u64, t: f64) {
-        if !self.enabled {
+        if !self.enabled || self.last.elapsed() < Duration::from_millis(200) {
             return;
         }
-        if self.bar.is_none() {
-            if self.start.elapsed() < Duration::from_secs(1) {
-                return;
-            }
-            let bar = ProgressBar::with_draw_target(
-                Some(self.n_steps),
-                ProgressDrawTarget::stderr_with_hz(5),
-            );
-            let style = ProgressStyle::with_template(
-                "  {percent:>3}%  step {pos}/{len}  {msg}  elapsed {elapsed}  eta {eta}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar());
+        let elapsed = self.start.elapsed().as_secs_f64();
+        if elapsed < 1.0 {
+            return;
+        }
+        self.last = Instant::now();
+        let bar = self.bar.get_or_insert_with(|| {
+            let bar =
+                ProgressBar::with_draw_target(Some(self.n_steps), ProgressDrawTarget::stderr());
+            let style = ProgressStyle::with_template("  {percent:>3}%  step {pos}/{len}  {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar());
             bar.set_style(style);
-            self.bar = Some(bar);
-        }
-        if let Some(bar) = &self.bar {
-            bar.set_position(step);
-            if bar.is_hidden() {
-                return;
-            }
-            bar.set_message(format!("t = {t:.3e} s"));
-        }
+            bar
+        });
+        let frac = step as f64 / self.n_steps.max(1) as f64;
+        let eta = elapsed / frac.max(1e-9) * (1.0 - frac);
+        bar.set_position(step);
+        bar.set_message(format!(
+            "t = {t:.3e} s  elapsed {elapsed:.0} s  eta {eta:.0} s"
+        ));
     }
 
     /// End the line (leaves the last state on screen).

@@ -827,14 +827,6 @@ impl Stepper for GravouilCombescureStepper {
             gl.particle,
             gl.dt / gs.dt
         ));
-        let nf = (b.facets_s + b.facets_l).max(1) as f64;
-        let f = b.facets_s as f64 / nf;
-        out.push(format!(
-            "  ideal speedup 1/(f + (1-f)/m) = {:.3} over central difference with dt (f = {:.4}, m = {})",
-            1.0 / (f + (1.0 - f) / b.m as f64),
-            f,
-            b.m
-        ));
         out
     }
 }
