@@ -464,15 +464,17 @@ fn kernels(args: &BenchArgs, reg: &Registry, report: &mut BenchReport) -> Result
         }
         for _ in 0..args.repeat.max(1) {
             for (k, p) in pools.iter().enumerate() {
-                let a0 = allocations();
-                let t = Instant::now();
-                p.install(|| {
+                // Counted and timed on the pool's thread: what `install` itself allocates
+                // to hand the job over (its injector queue grows in blocks) is not the loop's.
+                let (secs, a) = p.install(|| {
+                    let a0 = allocations();
+                    let t = Instant::now();
                     for _ in 0..evals {
                         d.internal_forces(&u, dt, &mut f);
                     }
+                    (t.elapsed().as_secs_f64(), allocations() - a0)
                 });
-                let secs = t.elapsed().as_secs_f64();
-                allocs[k] += allocations() - a0;
+                allocs[k] += a;
                 rates[k].push((d.facets.len() * evals) as f64 / secs);
             }
         }
