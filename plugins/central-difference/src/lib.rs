@@ -10,18 +10,18 @@ use ldpm_engine::explicit;
 use ldpm_engine::integrator::{BuildError, IntegratorSpec, Part, Parts, State, StepUse, Stepper};
 use ldpm_engine::model::{Domain, Model};
 use ldpm_engine::plan::SplitPlan;
-use ldpm_engine::registry::{ParamDoc, Plugin};
-use serde::Deserialize;
 
-/// Central difference on the whole model: the parameters.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CentralDifference {
-    /// Time step Δt [s].
-    pub dt: f64,
-    /// Mass-proportional damping coefficient c [1/s] (C = cM); default 0.
-    #[serde(default)]
-    pub damping: f64,
+ldpm_engine::plugin_params! {
+    /// Central difference on the whole model: the parameters.
+    #[summary = "explicit central difference (Newmark beta = 0, gamma = 1/2) on the whole model"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct CentralDifference {
+        /// time step
+        pub dt: f64, unit "s";
+        /// mass-proportional damping coefficient c (C = c M)
+        pub damping: f64 = 0.0, unit "1/s";
+    }
 }
 
 impl CentralDifference {
@@ -29,25 +29,9 @@ impl CentralDifference {
     pub fn new(dt: f64, damping: f64) -> Self {
         CentralDifference { dt, damping }
     }
-}
-impl Plugin for CentralDifference {
-    const SUMMARY: &'static str =
-        "explicit central difference (Newmark beta = 0, gamma = 1/2) on the whole model";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc {
-            name: "dt",
-            unit: "s",
-            default: "required",
-            doc: "time step",
-        },
-        ParamDoc {
-            name: "damping",
-            unit: "1/s",
-            default: "0",
-            doc: "mass-proportional damping coefficient c (C = c M)",
-        },
-    ];
-    fn validate(&self) -> Result<(), String> {
+
+    /// Physical ranges: Δt > 0 and c ≥ 0, both finite.
+    fn check(&self) -> Result<(), String> {
         if !(self.dt > 0.0 && self.dt.is_finite()) {
             return Err(format!("dt must be > 0 s, got {}", self.dt));
         }

@@ -51,9 +51,7 @@ use ldpm_engine::explicit;
 use ldpm_engine::integrator::{BuildError, IntegratorSpec, Part, Parts, State, StepUse, Stepper};
 use ldpm_engine::model::{Domain, Model};
 use ldpm_engine::plan::SplitPlan;
-use ldpm_engine::registry::{ParamDoc, Plugin};
 use ldpm_engine::stability;
-use serde::{Deserialize, Deserializer};
 
 /// Interface diagnostics of a two-level run.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -71,7 +69,7 @@ pub struct InterfaceReport {
 /// Both rules give a copy the share w_side / (w_S + w_L) of the particle's mass, inertia and
 /// loads, from the Gershgorin row bound r_side of the particle's DOFs in that side's facets
 /// (largest over its DOFs, computed with the particle's full mass).
-#[derive(Clone, Copy, Debug, Default, Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, serde::Deserialize, PartialEq, Eq)]
 pub enum MassSplit {
     /// w_side = r_side · Δt_side², with Δt_side the guaranteed stable step of that side's
     /// particles off the interface: each copy's Courant number relative to its own side is
@@ -85,36 +83,27 @@ pub enum MassSplit {
     Stiffness,
 }
 
-/// Gravouil–Combescure multi-time-step integrator on subdomains S (Δt) and L (mΔt): the
-/// parameters. [`GravouilCombescure::stepper`] builds the running integrator.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GravouilCombescure {
-    /// Fine step Δt of subdomain S [s].
-    pub dt: f64,
-    /// Step ratio m ≥ 1 (L advances with mΔt); default: the splitter's suggested ratio.
-    #[serde(default, deserialize_with = "some_ratio")]
-    pub ratio: Option<usize>,
-    /// Newmark γ of S [-]; default ½.
-    #[serde(default = "half")]
-    pub gamma_s: f64,
-    /// Newmark γ of L [-]; default ½.
-    #[serde(default = "half")]
-    pub gamma_l: f64,
-    /// Mass-proportional damping coefficient c [1/s] (C = cM); default 0.
-    #[serde(default)]
-    pub damping: f64,
-    /// Mass split of interface particles; default `Balanced`.
-    #[serde(default)]
-    pub mass_split: MassSplit,
-}
-
-fn half() -> f64 {
-    0.5
-}
-
-fn some_ratio<'de, D: Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
-    usize::deserialize(d).map(Some)
+ldpm_engine::plugin_params! {
+    /// Gravouil–Combescure multi-time-step integrator on subdomains S (Δt) and L (mΔt): the
+    /// parameters. [`IntegratorSpec::build`] builds the running integrator.
+    #[summary = "multi-time-step explicit integration (Gravouil-Combescure): subdomain S with dt, L with m dt, coupled by interface Lagrange multipliers"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct GravouilCombescure {
+        /// fine step of subdomain S
+        pub dt: f64, unit "s";
+        /// integer step ratio m >= 1: L advances with m dt
+        pub ratio: Option<usize>, unit "-", optional "the splitter's suggested ratio";
+        /// Newmark gamma of S (0.5..1; > 0.5 adds numerical damping)
+        pub gamma_s: f64 = 0.5, unit "-";
+        /// Newmark gamma of L (0.5..1)
+        pub gamma_l: f64 = 0.5, unit "-";
+        /// mass-proportional damping coefficient c (C = c M)
+        pub damping: f64 = 0.0, unit "1/s";
+        /// interface mass split: Balanced (share ~ stiffness x stable step^2 of each side) or
+        /// Stiffness (share ~ stiffness)
+        pub mass_split: MassSplit = Balanced, unit "-";
+    }
 }
 
 /// One subdomain with its state and Newmark γ.
@@ -203,6 +192,25 @@ impl GravouilCombescure {
     fn coarse(&self, m: usize) -> f64 {
         m as f64 * self.dt
     }
+
+    /// Ranges: Δt > 0 finite, m ≥ 1, γ_S and γ_L in [½, 1], c ≥ 0 finite.
+    fn check(&self) -> Result<(), String> {
+        if !(self.dt > 0.0 && self.dt.is_finite()) {
+            return Err(format!("dt must be > 0 s, got {}", self.dt));
+        }
+        if self.ratio == Some(0) {
+            return Err("ratio must be an integer >= 1, got 0".into());
+        }
+        for (name, g) in [("gamma_s", self.gamma_s), ("gamma_l", self.gamma_l)] {
+            if !(0.5..=1.0).contains(&g) {
+                return Err(format!("{name} must be in [0.5, 1], got {g}"));
+            }
+        }
+        if !(self.damping >= 0.0 && self.damping.is_finite()) {
+            return Err(format!("damping must be >= 0 1/s, got {}", self.damping));
+        }
+        Ok(())
+    }
 }
 
 impl GravouilCombescureStepper {
@@ -236,36 +244,6 @@ impl GravouilCombescureStepper {
             velocity_jump: jump,
             displacement_drift: drift,
         })
-    }
-}
-
-impl Plugin for GravouilCombescure {
-    const SUMMARY: &'static str =
-        "multi-time-step explicit integration (Gravouil-Combescure): subdomain S with dt, L with m dt, coupled by interface Lagrange multipliers";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc { name: "dt", unit: "s", default: "required", doc: "fine step of subdomain S" },
-        ParamDoc { name: "ratio", unit: "-", default: "the splitter's suggested ratio", doc: "integer step ratio m >= 1: L advances with m dt" },
-        ParamDoc { name: "gamma_s", unit: "-", default: "0.5", doc: "Newmark gamma of S (0.5..1; > 0.5 adds numerical damping)" },
-        ParamDoc { name: "gamma_l", unit: "-", default: "0.5", doc: "Newmark gamma of L (0.5..1)" },
-        ParamDoc { name: "damping", unit: "1/s", default: "0", doc: "mass-proportional damping coefficient c (C = c M)" },
-        ParamDoc { name: "mass_split", unit: "-", default: "Balanced", doc: "interface mass split: Balanced (share ~ stiffness x stable step^2 of each side) or Stiffness (share ~ stiffness)" },
-    ];
-    fn validate(&self) -> Result<(), String> {
-        if !(self.dt > 0.0 && self.dt.is_finite()) {
-            return Err(format!("dt must be > 0 s, got {}", self.dt));
-        }
-        if self.ratio == Some(0) {
-            return Err("ratio must be an integer >= 1, got 0".into());
-        }
-        for (name, g) in [("gamma_s", self.gamma_s), ("gamma_l", self.gamma_l)] {
-            if !(0.5..=1.0).contains(&g) {
-                return Err(format!("{name} must be in [0.5, 1], got {g}"));
-            }
-        }
-        if !(self.damping >= 0.0 && self.damping.is_finite()) {
-            return Err(format!("damping must be >= 0 1/s, got {}", self.damping));
-        }
-        Ok(())
     }
 }
 
