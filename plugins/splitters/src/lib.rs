@@ -19,10 +19,8 @@
 
 use ldpm_engine::model::{Domain, Model};
 use ldpm_engine::plan::{Level, SplitContext, SplitPlan, SubdomainSplitter};
-use ldpm_engine::registry::{ParamDoc, Plugin};
 use ldpm_engine::sets::Selector;
 use ldpm_engine::stability;
-use serde::Deserialize;
 
 /// Check a plan against its model and derive its levels.
 ///
@@ -80,14 +78,11 @@ fn checked(model: &Model, plan: SplitPlan) -> Result<SplitPlan, String> {
     Ok(plan)
 }
 
-/// One level: the whole model.
-#[derive(Clone, Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Single {}
-
-impl Plugin for Single {
-    const SUMMARY: &'static str = "one level: every facet runs with the same step";
-    const PARAMS: &'static [ParamDoc] = &[];
+ldpm_engine::plugin_params! {
+    /// One level: the whole model.
+    #[summary = "one level: every facet runs with the same step"]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct Single {}
 }
 
 impl SubdomainSplitter for Single {
@@ -96,38 +91,25 @@ impl SubdomainSplitter for Single {
     }
 }
 
-/// Facets whose centroid lies in a shape go to S.
-///
-/// For `Ids([...])` and `Set("name")` (which select particles, not points), a facet goes to S
-/// when both its particles are selected, as in material regions.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Region {
-    /// The region of the short-step subdomain S [m] (a [`Selector`]).
-    pub shape: Selector,
-    /// Put the facets *outside* the shape in S instead; default false.
-    #[serde(default)]
-    pub invert: bool,
+ldpm_engine::plugin_params! {
+    /// Facets whose centroid lies in a shape go to S.
+    ///
+    /// For `Ids([...])` and `Set("name")` (which select particles, not points), a facet goes to S
+    /// when both its particles are selected, as in material regions.
+    #[summary = "facets whose centroid lies in a shape run with the short step (subdomain S)"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct Region {
+        /// region of S: Box, Sphere, Cylinder, Plane, All, Ids or Set
+        pub shape: Selector, unit "m";
+        /// put the facets outside the shape in S
+        pub invert: bool = false, unit "-";
+    }
 }
 
-impl Plugin for Region {
-    const SUMMARY: &'static str =
-        "facets whose centroid lies in a shape run with the short step (subdomain S)";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc {
-            name: "shape",
-            unit: "m",
-            default: "required",
-            doc: "region of S: Box, Sphere, Cylinder, Plane, All, Ids or Set",
-        },
-        ParamDoc {
-            name: "invert",
-            unit: "-",
-            default: "false",
-            doc: "put the facets outside the shape in S",
-        },
-    ];
-    fn validate(&self) -> Result<(), String> {
+impl Region {
+    /// The shape's own checks, prefixed with `shape: `.
+    fn check(&self) -> Result<(), String> {
         self.shape.validate().map_err(|e| format!("shape: {e}"))
     }
 }
@@ -182,43 +164,27 @@ impl SubdomainSplitter for Region {
     }
 }
 
-/// Facets with a particle whose guaranteed local stable step is below `threshold` go to S.
-///
-/// The local step of a particle is [`stability::local_steps`] on the whole model (Gershgorin
-/// row bound over its DOFs, prescribed DOFs excluded). The suggested ratio is
-/// m = max(1, ⌊safety · Δt_L / Δt⌋), with Δt_L the smallest local step of the particles that
-/// only L facets touch and Δt the integrator's fine step.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ByStableStep {
-    /// Local stable step below which a particle's facets run with the short step [s].
-    pub threshold: f64,
-    /// Safety factor on L's stable step for the suggested ratio [-]; default 0.9.
-    #[serde(default = "default_safety")]
-    pub safety: f64,
+ldpm_engine::plugin_params! {
+    /// Facets with a particle whose guaranteed local stable step is below `threshold` go to S.
+    ///
+    /// The local step of a particle is [`stability::local_steps`] on the whole model (Gershgorin
+    /// row bound over its DOFs, prescribed DOFs excluded). The suggested ratio is
+    /// m = max(1, ⌊safety · Δt_L / Δt⌋), with Δt_L the smallest local step of the particles that
+    /// only L facets touch and Δt the integrator's fine step.
+    #[summary = "facets with a particle whose local stable step is below a threshold run with the short step; suggests the ratio"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct ByStableStep {
+        /// local stable step below which a particle's facets go to S
+        pub threshold: f64, unit "s";
+        /// safety factor on L's stable step for the suggested ratio m
+        pub safety: f64 = 0.9, unit "-";
+    }
 }
 
-fn default_safety() -> f64 {
-    0.9
-}
-
-impl Plugin for ByStableStep {
-    const SUMMARY: &'static str = "facets with a particle whose local stable step is below a threshold run with the short step; suggests the ratio";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc {
-            name: "threshold",
-            unit: "s",
-            default: "required",
-            doc: "local stable step below which a particle's facets go to S",
-        },
-        ParamDoc {
-            name: "safety",
-            unit: "-",
-            default: "0.9",
-            doc: "safety factor on L's stable step for the suggested ratio m",
-        },
-    ];
-    fn validate(&self) -> Result<(), String> {
+impl ByStableStep {
+    /// Ranges: threshold > 0 finite, safety in (0, 1].
+    fn check(&self) -> Result<(), String> {
         if !(self.threshold > 0.0 && self.threshold.is_finite()) {
             return Err(format!("threshold must be > 0 s, got {}", self.threshold));
         }
@@ -227,9 +193,7 @@ impl Plugin for ByStableStep {
         }
         Ok(())
     }
-}
 
-impl ByStableStep {
     /// The plan and the two stable steps [s]: (plan, smallest local step of a particle of S,
     /// smallest local step of a particle touched by L facets only).
     pub fn split_with_steps(&self, model: &Model) -> Result<(SplitPlan, f64, f64), String> {
@@ -278,41 +242,26 @@ impl SubdomainSplitter for ByStableStep {
     }
 }
 
-/// Facets of the named materials go to S.
-///
-/// Materials are named by their plugin name (`model.material_names`, e.g. "Elastic"), so two
-/// entries of the same law are told apart by `indices`: the position of the material among
-/// the scene's materials that own facets, in scene order (0-based).
-#[derive(Clone, Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ByMaterial {
-    /// Material (plugin) names whose facets go to S; default none.
-    #[serde(default)]
-    pub materials: Vec<String>,
-    /// Material indices (scene order among the materials that own facets) whose facets go to
-    /// S; default none.
-    #[serde(default)]
-    pub indices: Vec<usize>,
+ldpm_engine::plugin_params! {
+    /// Facets of the named materials go to S.
+    ///
+    /// Materials are named by their plugin name (`model.material_names`, e.g. "Elastic"), so two
+    /// entries of the same law are told apart by `indices`: the position of the material among
+    /// the scene's materials that own facets, in scene order (0-based).
+    #[summary = "facets of the named materials run with the short step (subdomain S)"]
+    #[validate = Self::check]
+    #[derive(Clone, Debug, PartialEq)]
+    pub struct ByMaterial {
+        /// material (plugin) names whose facets go to S
+        pub materials: Vec<String> = [], unit "-";
+        /// material indices (scene order, materials owning facets) whose facets go to S
+        pub indices: Vec<usize> = [], unit "-";
+    }
 }
 
-impl Plugin for ByMaterial {
-    const SUMMARY: &'static str =
-        "facets of the named materials run with the short step (subdomain S)";
-    const PARAMS: &'static [ParamDoc] = &[
-        ParamDoc {
-            name: "materials",
-            unit: "-",
-            default: "[]",
-            doc: "material (plugin) names whose facets go to S",
-        },
-        ParamDoc {
-            name: "indices",
-            unit: "-",
-            default: "[]",
-            doc: "material indices (scene order, materials owning facets) whose facets go to S",
-        },
-    ];
-    fn validate(&self) -> Result<(), String> {
+impl ByMaterial {
+    /// At least one material, by name or by index.
+    fn check(&self) -> Result<(), String> {
         if self.materials.is_empty() && self.indices.is_empty() {
             return Err("give at least one material in materials or indices".into());
         }
@@ -365,7 +314,7 @@ ldpm_engine::plugin_params! {
     /// that only that level's facets touch.
     #[summary = "any number of levels by shape: facets in zone k run on level k (0 = finest), the rest on the coarsest"]
     #[validate = Self::check]
-    #[derive(Clone, Debug)]
+    #[derive(Clone, Debug, PartialEq)]
     pub struct Zones {
         /// the zones of levels 0, 1, ...: Box, Sphere, Cylinder, Plane, All, Ids or Set
         pub zones: Vec<Selector>, unit "m";
