@@ -4,6 +4,7 @@
 
 mod common;
 
+use ldpm_central_difference::CentralDifference;
 use ldpm_damage_lattice::DamageLattice;
 use ldpm_engine::exec::Exec;
 use ldpm_engine::integrator::IntegratorSpec;
@@ -13,6 +14,7 @@ use ldpm_engine::params::{ParamSchema, Presence};
 use ldpm_engine::plan::SubdomainSplitter;
 use ldpm_engine::registry::{ParamDoc, Plugin, Registry};
 use ldpm_engine::run::{self, RunOptions, Status};
+use ldpm_gravouil_combescure::{GravouilCombescure, MassSplit};
 use ldpm_polymer::Polymer;
 use serde::de::DeserializeOwned;
 use std::fmt::Debug;
@@ -188,12 +190,15 @@ fn check_schema<T: ParamSchema + DeserializeOwned + PartialEq + Debug>(
         }
     }
     let unknown = parse::<T>(&format!("{given}no_such_field: 1")).unwrap_err();
-    assert!(
-        unknown.starts_with(&format!(
-            "Unexpected field named `no_such_field` in `{type_name}`, expected"
-        )),
-        "{unknown}"
-    );
+    let start = format!("Unexpected field named `no_such_field` in `{type_name}`, ");
+    let rest = unknown
+        .strip_prefix(&start)
+        .unwrap_or_else(|| panic!("{unknown}"));
+    if T::PARAMS.is_empty() {
+        assert_eq!(rest, "there are no fields", "{unknown}");
+    } else {
+        assert!(rest.starts_with("expected"), "{unknown}");
+    }
 }
 
 #[test]
@@ -216,6 +221,16 @@ fn every_declared_schema_round_trips_its_defaults() {
         "BilinearSpring",
         &[("e_tension", "10e9"), ("e_compression", "20e9")],
     );
+    check_schema::<CentralDifference>("CentralDifference", &[("dt", "1e-7")]);
+    check_schema::<GravouilCombescure>("GravouilCombescure", &[("dt", "1e-7")]);
+    check_schema::<ldpm_splitters::Single>("Single", &[]);
+    check_schema::<ldpm_splitters::Region>(
+        "Region",
+        &[("shape", "Box(min: (0, 0, 0), max: (1, 1, 1))")],
+    );
+    check_schema::<ldpm_splitters::ByStableStep>("ByStableStep", &[("threshold", "2e-7")]);
+    check_schema::<ldpm_splitters::ByMaterial>("ByMaterial", &[]);
+    check_schema::<ldpm_splitters::Zones>("Zones", &[("zones", "[All]")]);
 }
 
 #[test]
@@ -279,6 +294,95 @@ fn defaults_are_the_documented_values() {
     assert_eq!((ch.area, ch.rotations), (1e-4, false));
     let cl: ldpm_mesh_basic::CubicLattice = parse("n: (2, 2, 2), spacing: 1.0").unwrap();
     assert_eq!((cl.origin, cl.rotations), ([0.0; 3], true));
+    let cd: CentralDifference = parse("dt: 1e-7").unwrap();
+    assert_eq!(cd, CentralDifference::new(1e-7, 0.0));
+    let gc: GravouilCombescure = parse("dt: 1e-7").unwrap();
+    assert_eq!(gc, GravouilCombescure::new(1e-7, None));
+    assert_eq!(
+        (gc.ratio, gc.gamma_s, gc.gamma_l, gc.damping, gc.mass_split),
+        (None, 0.5, 0.5, 0.0, MassSplit::Balanced)
+    );
+    // The ratio is written as a plain integer.
+    let gc: GravouilCombescure = parse("dt: 1e-7, ratio: 4, mass_split: Stiffness").unwrap();
+    assert_eq!((gc.ratio, gc.mass_split), (Some(4), MassSplit::Stiffness));
+    assert!(parse::<GravouilCombescure>("dt: 1e-7, ratio: Some(4)").is_err());
+    let r: ldpm_splitters::Region = parse("shape: All").unwrap();
+    assert!(!r.invert);
+    let b: ldpm_splitters::ByStableStep = parse("threshold: 2e-7").unwrap();
+    assert_eq!(b.safety, 0.9);
+    let m = ldpm_splitters::ByMaterial::default();
+    assert!(m.materials.is_empty() && m.indices.is_empty());
+    assert_eq!(
+        ron::from_str::<ldpm_splitters::Single>("Single()").unwrap(),
+        ldpm_splitters::Single {}
+    );
+}
+
+#[test]
+fn integrator_and_splitter_validation_messages() {
+    let v = |r: Result<(), String>| r.unwrap_err();
+    let cd = CentralDifference::new(1e-7, 0.0);
+    assert_eq!(cd.validate(), Ok(()));
+    assert_eq!(
+        v(CentralDifference {
+            dt: 0.0,
+            ..cd.clone()
+        }
+        .validate()),
+        "dt must be > 0 s, got 0"
+    );
+    assert_eq!(
+        v(CentralDifference {
+            damping: -1.0,
+            ..cd
+        }
+        .validate()),
+        "damping must be >= 0 1/s, got -1"
+    );
+    let gc = GravouilCombescure::new(1e-7, Some(2));
+    assert_eq!(gc.validate(), Ok(()));
+    assert_eq!(
+        v(GravouilCombescure {
+            ratio: Some(0),
+            ..gc.clone()
+        }
+        .validate()),
+        "ratio must be an integer >= 1, got 0"
+    );
+    assert_eq!(
+        v(GravouilCombescure {
+            gamma_l: 1.5,
+            ..gc.clone()
+        }
+        .validate()),
+        "gamma_l must be in [0.5, 1], got 1.5"
+    );
+    assert_eq!(
+        v(GravouilCombescure {
+            damping: f64::NAN,
+            ..gc
+        }
+        .validate()),
+        "damping must be >= 0 1/s, got NaN"
+    );
+    assert_eq!(
+        v(ldpm_splitters::ByMaterial::default().validate()),
+        "give at least one material in materials or indices"
+    );
+    assert_eq!(
+        v(
+            parse::<ldpm_splitters::ByStableStep>("threshold: 1e-7, safety: 1.5")
+                .unwrap()
+                .validate()
+        ),
+        "safety must be in (0, 1], got 1.5"
+    );
+    assert_eq!(
+        v(parse::<ldpm_splitters::ByStableStep>("threshold: -1.0")
+            .unwrap()
+            .validate()),
+        "threshold must be > 0 s, got -1"
+    );
 }
 
 #[test]
@@ -318,6 +422,12 @@ fn list_prints_every_plugin_with_units() {
         "      mode             [-] default Facets: Facets: the preprocessor's facets; Retessellate: our tessellation of its particles and tets\n",
         "      prefix           [-] default \"LDPMgeo000\": file prefix: <prefix>-data-nodes.dat etc.\n",
         "      d_min            [m] default minPar of the folder's .cwPar file, else the smallest particle: d_min for the fictitious surface-node diameter 1.1 d_min (Retessellate)\n",
+        "      dt               [s] default required: time step\n",
+        "      damping          [1/s] default 0.0: mass-proportional damping coefficient c (C = c M)\n",
+        "      ratio            [-] default the splitter's suggested ratio: integer step ratio m >= 1: L advances with m dt\n",
+        "      mass_split       [-] default Balanced: interface mass split: Balanced (share ~ stiffness x stable step^2 of each side) or Stiffness (share ~ stiffness)\n",
+        "      invert           [-] default false: put the facets outside the shape in S\n",
+        "      safety           [-] default 0.9: safety factor on L's stable step for the suggested ratio m\n",
         "      zones            [m] default []: refinement zones: Zone(region: Box(min, max) | Slab(axis, min, max) | Sphere(centre, radius), d_min, d_max, n_f: 0.5, transition: 0)\n",
     ] {
         assert!(text.contains(line), "missing {line:?} in\n{text}");
