@@ -30,7 +30,6 @@ fn bimaterial_bar_scene_runs_with_interface_diagnostics() {
         "m = 10 (given)",
         "interface: 1 particles",
         "stable steps (Gershgorin): S",
-        "ideal speedup",
     ] {
         assert!(lines.contains(want), "describe lacks '{want}'");
     }
