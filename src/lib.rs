@@ -122,7 +122,13 @@ pub fn summary_text(s: &Summary) -> String {
         let d: Vec<String> = s
             .diagnostics
             .iter()
-            .map(|(k, v)| format!("{k} {v:.4e}"))
+            .map(|(k, v)| {
+                if v.fract() == 0.0 && v.abs() < 1e9 {
+                    format!("{k} {v}")
+                } else {
+                    format!("{k} {v:.4e}")
+                }
+            })
             .collect();
         let _ = writeln!(t, "  {}: {}", s.integrator, d.join(", "));
     }
