@@ -413,10 +413,65 @@ impl GravouilCombescure {
                 built,
             });
         }
+        let (share_s, share_l, share_stats) =
+            self.interface_shares(model, &info, &untouched, dt, big);
+        built.share_s = share_stats;
+        let mut ds = Domain::subset(model, info.s_facets, &[], &|p| share_s[p as usize]);
+        let mut dl = Domain::subset(model, info.l_facets, &untouched, &|p| share_l[p as usize]);
+        // A suggested ratio comes from local stable steps before the interface masses are
+        // split: keep m·Δt within 0.95 of the guaranteed stable step of L as built.
+        let mut m = m;
+        if self.ratio.is_none() {
+            let bound = stability::gershgorin(&dl).dt / (2.0 * self.gamma_l).sqrt();
+            let cap = ((0.95 * bound / dt).floor() as usize).max(1);
+            if cap < m {
+                m = cap;
+                built.m = m;
+                built.ratio_source = "suggested by the splitter, capped at 0.95 of L's stable step";
+            }
+        }
+        let big = self.coarse(m);
+        let mut ss = State::zeros(ds.n_dofs(), dt);
+        let mut sl = State::zeros(dl.n_dofs(), big);
+        explicit::initialize(&mut ds, &mut ss, 0.0, c);
+        explicit::initialize(&mut dl, &mut sl, 0.0, c);
+        let mut link = self.link(&ds, &dl, info.interface, model.ndof(), big);
+        self.couple_initial(&mut link, (&ds, &mut ss), (&dl, &mut sl), big);
+        ss.ledger.initial_kinetic = ss.shadow_kinetic(&ds.mass);
+        sl.ledger.initial_kinetic = sl.shadow_kinetic(&dl.mass);
+        Ok(GravouilCombescureStepper {
+            spec: self.clone(),
+            l: Sub {
+                domain: dl,
+                state: sl,
+                gamma: self.gamma_l,
+            },
+            s: Some(Sub {
+                domain: ds,
+                state: ss,
+                gamma: self.gamma_s,
+            }),
+            link,
+            built,
+        })
+    }
+
+    /// The share of each interface particle's mass, inertia and loads that goes to its S copy
+    /// and to its L copy ([`MassSplit`]), from the Gershgorin rows of each side with full
+    /// masses; 1 for particles off the interface. Also (min, max, mean) of the S shares.
+    fn interface_shares(
+        &self,
+        model: &Model,
+        info: &Sides<'_>,
+        untouched: &[u32],
+        dt: f64,
+        big: f64,
+    ) -> (Vec<f64>, Vec<f64>, (f64, f64, f64)) {
+        let np = model.n_particles();
         // Shares of the interface particles: from the Gershgorin rows of each side with full
         // masses.
         let s_full = Domain::subset(model, info.s_facets, &[], &|_| 1.0);
-        let l_full = Domain::subset(model, info.l_facets, &untouched, &|_| 1.0);
+        let l_full = Domain::subset(model, info.l_facets, untouched, &|_| 1.0);
         let rows_s = stability::gershgorin_rows(&s_full);
         let rows_l = stability::gershgorin_rows(&l_full);
         let mut is_iface = vec![false; np];
@@ -450,29 +505,19 @@ impl GravouilCombescure {
             hi = hi.max(f);
             sum += f;
         }
-        drop((s_full, l_full));
-        if !info.interface.is_empty() {
-            built.share_s = (lo, hi, sum / info.interface.len() as f64);
-        }
-        let mut ds = Domain::subset(model, info.s_facets, &[], &|p| share_s[p as usize]);
-        let mut dl = Domain::subset(model, info.l_facets, &untouched, &|p| share_l[p as usize]);
-        // A suggested ratio comes from local stable steps before the interface masses are
-        // split: keep m·Δt within 0.95 of the guaranteed stable step of L as built.
-        let mut m = m;
-        if self.ratio.is_none() {
-            let bound = stability::gershgorin(&dl).dt / (2.0 * self.gamma_l).sqrt();
-            let cap = ((0.95 * bound / dt).floor() as usize).max(1);
-            if cap < m {
-                m = cap;
-                built.m = m;
-                built.ratio_source = "suggested by the splitter, capped at 0.95 of L's stable step";
-            }
-        }
-        let big = self.coarse(m);
-        let mut ss = State::zeros(ds.n_dofs(), dt);
-        let mut sl = State::zeros(dl.n_dofs(), big);
-        explicit::initialize(&mut ds, &mut ss, 0.0, c);
-        explicit::initialize(&mut dl, &mut sl, 0.0, c);
+        let stats = if info.interface.is_empty() {
+            (0.0, 0.0, 0.0)
+        } else {
+            (lo, hi, sum / info.interface.len() as f64)
+        };
+        (share_s, share_l, stats)
+    }
+
+    /// The multiplier system over the interface DOFs of S (`ds`) and L (`dl`) that are not
+    /// prescribed: A_ii = mΔt γ_L k_L + Δt γ_S k_S with k = 1 / (m (1 + Δt γ c)); prescribed
+    /// interface DOFs are pinned (prescribed on both copies, no multiplier).
+    fn link(&self, ds: &Domain, dl: &Domain, interface: &[u32], nd: usize, big: f64) -> Link {
+        let (dt, c) = (self.dt, self.damping);
         // The multiplier system: every interface DOF that is not prescribed.
         let mut link = Link::default();
         let mut pres_s = vec![false; ds.n_dofs()];
@@ -483,8 +528,8 @@ impl GravouilCombescure {
         for p in &dl.prescribed {
             pres_l[p.dof] = true;
         }
-        for &p in info.interface {
-            let (bs, bl) = (local_of(&ds, p) * nd, local_of(&dl, p) * nd);
+        for &p in interface {
+            let (bs, bl) = (local_of(ds, p) * nd, local_of(dl, p) * nd);
             for d in 0..nd {
                 let (is, il) = (bs + d, bl + d);
                 link.all.push((is, il));
@@ -502,7 +547,18 @@ impl GravouilCombescure {
                     .push(1.0 / (big * self.gamma_l * k_l + dt * self.gamma_s * k_s));
             }
         }
-        // Initial coupling on the accelerations: a^L = ẅ^L − λ/m_L = a^S = ẅ^S + λ/m_S.
+        link
+    }
+
+    /// The coupling at t = 0, on the accelerations: a^L = ẅ^L − λ/m_L = a^S = ẅ^S + λ/m_S, so
+    /// both copies start with the same acceleration; ẇ^L_0 = v^L_0 − mΔt γ_L q̈^L_0.
+    fn couple_initial(
+        &self,
+        link: &mut Link,
+        (ds, ss): (&Domain, &mut State),
+        (dl, sl): (&Domain, &mut State),
+        big: f64,
+    ) {
         let n = link.dof_s.len();
         link.lambda_s = vec![0.0; n];
         link.lambda_l = vec![0.0; n];
@@ -519,25 +575,8 @@ impl GravouilCombescure {
             link.lambda_l[i] = lam;
             link.w_l_k[i] = sl.v[il] - big * self.gamma_l * q_l;
         }
-        link.next_power_s = next_power(&ss, &link.dof_s, &link.lambda_s);
-        link.next_power_l = -next_power(&sl, &link.dof_l, &link.lambda_l);
-        ss.ledger.initial_kinetic = ss.shadow_kinetic(&ds.mass);
-        sl.ledger.initial_kinetic = sl.shadow_kinetic(&dl.mass);
-        Ok(GravouilCombescureStepper {
-            spec: self.clone(),
-            l: Sub {
-                domain: dl,
-                state: sl,
-                gamma: self.gamma_l,
-            },
-            s: Some(Sub {
-                domain: ds,
-                state: ss,
-                gamma: self.gamma_s,
-            }),
-            link,
-            built,
-        })
+        link.next_power_s = next_power(ss, &link.dof_s, &link.lambda_s);
+        link.next_power_l = -next_power(sl, &link.dof_l, &link.lambda_l);
     }
 }
 
