@@ -1,0 +1,204 @@
+//! One iterative solver for the tests that solve static problems: Jacobi-preconditioned
+//! BiCGSTAB on the action of the stiffness.
+//!
+//! The tests' static problems are K u = f with K only known through its action, typically
+//! `Domain::internal_forces` (linear below yield and damage), which is K·u. BiCGSTAB is used
+//! rather than conjugate gradients because K need not be symmetric: a law that reads the tet
+//! volumetric strain ε_V (which ignores particle rotations while ε_N does not) gives a
+//! non-symmetric K. On a symmetric positive definite K it converges as well, at two products
+//! per iteration.
+//!
+//! [`solve_prescribed`] is the usual entry point: some DOFs prescribed (Dirichlet), the others
+//! free and unloaded.
+
+use ldpm_engine::model::Domain;
+use nalgebra::DVector;
+
+/// Most iterations a solve takes before it gives up (its [`Solution::residual`] then tells).
+pub const MAX_ITERATIONS: usize = 20_000;
+
+/// The result of a solve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Solution {
+    /// The solution.
+    pub x: Vec<f64>,
+    /// Iterations taken.
+    pub iterations: usize,
+    /// Final relative residual |b − A x| / |b| (of the preconditioned recurrence).
+    pub residual: f64,
+}
+
+/// Solve A x = b by BiCGSTAB with right Jacobi preconditioning: A M⁻¹ y = b, x = M⁻¹ y, with
+/// M⁻¹ = diag(`inv_diag`). `apply(v, out)` writes A v into `out`. Stops when the relative
+/// residual is below `tol` or after [`MAX_ITERATIONS`]. A DOF with `inv_diag` = 0 is left at
+/// 0 (that is how prescribed DOFs are dropped, with `apply` giving 0 in their rows).
+pub fn bicgstab(
+    apply: &mut dyn FnMut(&[f64], &mut [f64]),
+    inv_diag: &[f64],
+    b: &[f64],
+    tol: f64,
+) -> Solution {
+    let n = b.len();
+    assert_eq!(inv_diag.len(), n, "one preconditioner entry per unknown");
+    let inv = DVector::from_column_slice(inv_diag);
+    let mut scratch = DVector::zeros(n);
+    // out = A M⁻¹ v.
+    let mut op = |v: &DVector<f64>, out: &mut DVector<f64>| {
+        scratch.copy_from(v);
+        scratch.component_mul_assign(&inv);
+        apply(scratch.as_slice(), out.as_mut_slice());
+    };
+    let b = DVector::from_column_slice(b);
+    let bn = b.norm();
+    if bn == 0.0 {
+        return Solution {
+            x: vec![0.0; n],
+            iterations: 0,
+            residual: 0.0,
+        };
+    }
+    let mut y = DVector::zeros(n);
+    let mut r = b.clone();
+    let r0 = b;
+    let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+    let mut v = DVector::zeros(n);
+    let mut p = DVector::zeros(n);
+    let mut t = DVector::zeros(n);
+    let (mut it, mut rel) = (0, 1.0);
+    while it < MAX_ITERATIONS && rel > tol {
+        it += 1;
+        let rho1 = r0.dot(&r);
+        let beta = (rho1 / rho) * (alpha / omega);
+        rho = rho1;
+        // p = r + β (p − ω v)
+        p.axpy(-omega, &v, 1.0);
+        p.axpy(1.0, &r, beta);
+        op(&p, &mut v);
+        alpha = rho / r0.dot(&v);
+        // s = r − α v (kept in r)
+        r.axpy(-alpha, &v, 1.0);
+        let sn = r.norm() / bn;
+        if sn < tol {
+            y.axpy(alpha, &p, 1.0);
+            rel = sn;
+            break;
+        }
+        op(&r, &mut t);
+        omega = t.dot(&r) / t.dot(&t);
+        y.axpy(alpha, &p, 1.0);
+        y.axpy(omega, &r, 1.0);
+        r.axpy(-omega, &t, 1.0);
+        rel = r.norm() / bn;
+    }
+    Solution {
+        x: y.component_mul(&inv).as_slice().to_vec(),
+        iterations: it,
+        residual: rel,
+    }
+}
+
+/// Solve the static problem K u = 0 on the free DOFs with u = `prescribed` on the DOFs where
+/// `fixed` is true (`prescribed` is read only there). `stiffness(v, out)` writes K v into
+/// `out`; `diag` is an estimate of K's diagonal (e.g. [`facet_diagonal`]) for the Jacobi
+/// preconditioner. Returns the whole u, prescribed DOFs included.
+pub fn solve_prescribed(
+    stiffness: &mut dyn FnMut(&[f64], &mut [f64]),
+    fixed: &[bool],
+    prescribed: &[f64],
+    diag: &[f64],
+    tol: f64,
+) -> Solution {
+    let n = fixed.len();
+    assert_eq!(prescribed.len(), n);
+    assert_eq!(diag.len(), n);
+    let up: Vec<f64> = (0..n)
+        .map(|i| if fixed[i] { prescribed[i] } else { 0.0 })
+        .collect();
+    // b = −K u_p on the free DOFs.
+    let mut kup = vec![0.0; n];
+    stiffness(&up, &mut kup);
+    let b: Vec<f64> = (0..n)
+        .map(|i| if fixed[i] { 0.0 } else { -kup[i] })
+        .collect();
+    let inv: Vec<f64> = (0..n)
+        .map(|i| if fixed[i] { 0.0 } else { 1.0 / diag[i] })
+        .collect();
+    let mut free_rows = |v: &[f64], out: &mut [f64]| {
+        stiffness(v, out);
+        for (o, &f) in out.iter_mut().zip(fixed) {
+            if f {
+                *o = 0.0;
+            }
+        }
+    };
+    let mut s = bicgstab(&mut free_rows, &inv, &b, tol);
+    for (x, u) in s.x.iter_mut().zip(&up) {
+        *x += u;
+    }
+    s
+}
+
+/// The diagonal of the elastic stiffness of `domain`'s facets with normal and tangential
+/// moduli `e_n`, `e_t` [Pa], for the Jacobi preconditioner: each facet adds
+/// (A/ℓ)(e_t |v|² + (e_n − e_t)(n·v)²) for v = e_c (translation c) and v = r × e_c (rotation
+/// c, when the domain carries rotations) of each of its particles.
+pub fn facet_diagonal(domain: &Domain, e_n: f64, e_t: f64) -> Vec<f64> {
+    let nd = domain.ndof;
+    let mut diag = vec![0.0; domain.n_dofs()];
+    let f = &domain.facets;
+    for k in 0..f.len() {
+        let s = f.area[k] / f.length[k];
+        let d =
+            |v: glam::DVec3| s * (e_t * v.length_squared() + (e_n - e_t) * f.n[k].dot(v).powi(2));
+        for (p, r) in [(f.i[k] as usize, f.ri[k]), (f.j[k] as usize, f.rj[k])] {
+            for c in 0..3 {
+                let e = glam::DVec3::AXES[c];
+                diag[nd * p + c] += d(e);
+                if nd == 6 {
+                    diag[nd * p + 3 + c] += d(r.cross(e));
+                }
+            }
+        }
+    }
+    diag
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 3×3 non-symmetric system solved to the tolerance, and a symmetric one with a
+    /// prescribed DOF.
+    #[test]
+    fn bicgstab_solves_small_systems() {
+        let a = [[4.0, 1.0, 0.0], [2.0, 5.0, 1.0], [0.0, 3.0, 6.0]];
+        let mut apply = |v: &[f64], out: &mut [f64]| {
+            for r in 0..3 {
+                out[r] = (0..3).map(|c| a[r][c] * v[c]).sum();
+            }
+        };
+        let x_true = [1.0, -2.0, 0.5];
+        let b: Vec<f64> = (0..3)
+            .map(|r| (0..3).map(|c| a[r][c] * x_true[c]).sum())
+            .collect();
+        let s = bicgstab(&mut apply, &[0.25, 0.2, 1.0 / 6.0], &b, 1e-12);
+        assert!(s.residual < 1e-12 && s.iterations <= 3, "{s:?}");
+        for (x, t) in s.x.iter().zip(x_true) {
+            assert!((x - t).abs() < 1e-10, "{:?}", s.x);
+        }
+        // A spring chain 0–1–2 of unit springs: u0 = 0, u2 = 1 prescribed, so u1 = 1/2.
+        let mut chain = |v: &[f64], out: &mut [f64]| {
+            out[0] = v[0] - v[1];
+            out[1] = 2.0 * v[1] - v[0] - v[2];
+            out[2] = v[2] - v[1];
+        };
+        let s = solve_prescribed(
+            &mut chain,
+            &[true, false, true],
+            &[0.0, 7.0, 1.0],
+            &[1.0, 2.0, 1.0],
+            1e-12,
+        );
+        assert_eq!(s.x, vec![0.0, 0.5, 1.0]);
+    }
+}
