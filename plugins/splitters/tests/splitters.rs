@@ -1,38 +1,18 @@
 //! The splitters: which facets go to S, the interface they produce, and their errors.
 
 use ldpm_engine::plan::{SplitContext, SplitPlan, SubdomainSplitter};
-use ldpm_engine::registry::Registry;
-use ldpm_engine::scenario::Scene;
 use ldpm_engine::sets::Selector;
 use ldpm_splitters::{validate, ByMaterial, ByStableStep, Region, Single};
-use std::path::Path;
+use ldpm_test_support::RegistryBuilder;
 
 fn model(text: &str) -> ldpm_engine::model::Model {
-    let mut r = Registry::empty();
-    r.add(ldpm_engine::material_registration!(
-        "Elastic",
-        ldpm_elastic::Elastic
-    ))
-    .unwrap();
-    r.add(ldpm_engine::mesh_source_registration!(
-        "Chain",
-        ldpm_mesh_basic::Chain
-    ))
-    .unwrap();
-    r.add(ldpm_engine::mesh_source_registration!(
-        "CubicLattice",
-        ldpm_mesh_basic::CubicLattice
-    ))
-    .unwrap();
-    r.add(ldpm_engine::integrator_registration!(
-        "CentralDifference",
-        ldpm_central_difference::CentralDifference
-    ))
-    .unwrap();
-    let f = Scene::parse(text, "<test>", &r).unwrap_or_else(|e| panic!("{e}"));
-    Scene::compile(f, text, "<test>", Path::new("t.ron"), Path::new("."))
-        .unwrap_or_else(|e| panic!("{e}"))
-        .model
+    let r = RegistryBuilder::new()
+        .material::<ldpm_elastic::Elastic>("Elastic")
+        .mesh_source::<ldpm_mesh_basic::Chain>("Chain")
+        .mesh_source::<ldpm_mesh_basic::CubicLattice>("CubicLattice")
+        .integrator::<ldpm_central_difference::CentralDifference>("CentralDifference")
+        .build();
+    ldpm_test_support::scene::model(&r, text)
 }
 
 /// A two-material chain of 11 particles (h = 0.1 m): stiff for x ≤ 0.5, soft (100x softer,

@@ -1,5 +1,5 @@
-//! Helpers shared by the GravouilCombescure tests: a registry built by hand, scenes from text,
-//! and a direct time loop that records probes.
+//! Helpers shared by the GravouilCombescure tests: the registry of the plugins they use, scenes
+//! from text, and a direct time loop that records probes.
 #![allow(dead_code)]
 
 use ldpm_central_difference::CentralDifference;
@@ -10,65 +10,28 @@ use ldpm_engine::plan::{SplitContext, SplitPlan};
 use ldpm_engine::registry::Registry;
 use ldpm_engine::scenario::Scene;
 use ldpm_gravouil_combescure::GravouilCombescure;
+use ldpm_test_support::RegistryBuilder;
 use std::path::Path;
 
-/// The plugins these tests use, registered by hand.
+/// The plugins these tests use.
 pub fn registry() -> Registry {
-    let mut r = Registry::empty();
-    r.add(ldpm_engine::material_registration!(
-        "Elastic",
-        ldpm_elastic::Elastic
-    ))
-    .unwrap();
-    r.add(ldpm_engine::mesh_source_registration!(
-        "Chain",
-        ldpm_mesh_basic::Chain
-    ))
-    .unwrap();
-    r.add(ldpm_engine::mesh_source_registration!(
-        "CubicLattice",
-        ldpm_mesh_basic::CubicLattice
-    ))
-    .unwrap();
-    r.add(ldpm_engine::integrator_registration!(
-        "CentralDifference",
-        ldpm_central_difference::CentralDifference
-    ))
-    .unwrap();
-    r.add(ldpm_engine::integrator_registration!(
-        "GravouilCombescure",
-        GravouilCombescure
-    ))
-    .unwrap();
-    r.add(ldpm_engine::splitter_registration!(
-        "Single",
-        ldpm_splitters::Single
-    ))
-    .unwrap();
-    r.add(ldpm_engine::splitter_registration!(
-        "Region",
-        ldpm_splitters::Region
-    ))
-    .unwrap();
-    r.add(ldpm_engine::splitter_registration!(
-        "ByStableStep",
-        ldpm_splitters::ByStableStep
-    ))
-    .unwrap();
-    r.add(ldpm_engine::splitter_registration!(
-        "ByMaterial",
-        ldpm_splitters::ByMaterial
-    ))
-    .unwrap();
-    r
+    RegistryBuilder::new()
+        .material::<ldpm_elastic::Elastic>("Elastic")
+        .mesh_source::<ldpm_mesh_basic::Chain>("Chain")
+        .mesh_source::<ldpm_mesh_basic::CubicLattice>("CubicLattice")
+        .integrator::<CentralDifference>("CentralDifference")
+        .integrator::<GravouilCombescure>("GravouilCombescure")
+        .splitter::<ldpm_splitters::Single>("Single")
+        .splitter::<ldpm_splitters::Region>("Region")
+        .splitter::<ldpm_splitters::ByStableStep>("ByStableStep")
+        .splitter::<ldpm_splitters::ByMaterial>("ByMaterial")
+        .build()
 }
 
 /// Parse and compile a scene given as text.
+#[track_caller]
 pub fn scene(text: &str) -> Scene {
-    let reg = registry();
-    let file = Scene::parse(text, "<test>", &reg).unwrap_or_else(|e| panic!("{e}"));
-    Scene::compile(file, text, "<test>", Path::new("test.ron"), Path::new("."))
-        .unwrap_or_else(|e| panic!("{e}"))
+    ldpm_test_support::scene::scene(&registry(), text)
 }
 
 /// Load a scene file of the repository's `scenarios/` folder.
@@ -76,7 +39,7 @@ pub fn scenario_file(name: &str) -> Scene {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../scenarios")
         .join(name);
-    Scene::load(&path, &registry()).unwrap_or_else(|e| panic!("{e}"))
+    ldpm_test_support::scene::load(&registry(), &path)
 }
 
 /// The plan of the scene's splitter (one level without one) at fine step `dt`, as `ldpm run`
