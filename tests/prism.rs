@@ -20,7 +20,9 @@ use glam::DVec3;
 use ldpm_engine::exec::Exec;
 use ldpm_engine::kinematics::facet_strain;
 use ldpm_engine::model::Domain;
-use ldpm_engine::run::{self, History, Prepared, RunOptions, Status, Summary};
+use ldpm_engine::run::{Prepared, Status, Summary};
+use ldpm_test_support::run::{column, run_kept};
+use ldpm_test_support::solve::{facet_diagonal, solve_prescribed, Solution};
 use std::path::Path;
 use std::time::Instant;
 
@@ -39,24 +41,6 @@ fn prepare_file(path: &str) -> Prepared {
     let reg = ldpm::registry().unwrap();
     ldpm::prepare(Path::new(path), &reg, &Exec::Current)
         .unwrap_or_else(|e| panic!("{path}: {}", e.1))
-}
-
-fn run_kept(prep: Prepared) -> Summary {
-    run::run(
-        prep,
-        &RunOptions {
-            no_files: true,
-            keep_history: true,
-            ..Default::default()
-        },
-        &Exec::Current,
-    )
-}
-
-/// Column `name` of a kept history.
-fn col(h: &History, name: &str) -> Vec<f64> {
-    let c = h.column(name).unwrap_or_else(|| panic!("no column {name}"));
-    h.rows.iter().map(|r| r[c]).collect()
 }
 
 /// Checks of a tension run common to both prisms: completed, finite, energy ledger closed,
@@ -83,7 +67,7 @@ fn check_tension_run(s: &Summary, what: &str) -> (f64, f64, f64) {
         closure < 1e-4,
         "{what}: final ledger misses {closure:.3e} of the external work"
     );
-    let f = col(h, "F_top");
+    let f = column(h, "F_top");
     let mut k_peak = 0;
     for (k, &v) in f.iter().enumerate() {
         if v > f[k_peak] {
@@ -93,8 +77,8 @@ fn check_tension_run(s: &Summary, what: &str) -> (f64, f64, f64) {
     let f_peak = f[k_peak];
     assert_eq!(f_peak, s.monitors["F_top"].max);
     // Kinetic energy up to the peak against the external work at the peak.
-    let ke = col(h, "kinetic");
-    let wext = col(h, "external_work");
+    let ke = column(h, "kinetic");
+    let wext = column(h, "external_work");
     let ke_max = ke[..=k_peak].iter().copied().fold(0.0, f64::max);
     let inertia = ke_max / wext[k_peak];
     // Final force: mean over the last 5% of the rows (the crack faces still ring).
@@ -103,7 +87,7 @@ fn check_tension_run(s: &Summary, what: &str) -> (f64, f64, f64) {
     let f_end = tail.iter().sum::<f64>() / tail.len() as f64;
     println!(
         "{what}: peak {f_peak:.1} N at u = {:.2} um, final {f_end:.1} N ({:.1}% of the peak); max kinetic energy up to the peak {:.2}% of the external work there; energy balance error {:.2e}, ledger closure {closure:.1e}; {} steps in {:.2} s",
-        1e6 * col(h, "u_top")[k_peak],
+        1e6 * column(h, "u_top")[k_peak],
         100.0 * f_end / f_peak,
         100.0 * inertia,
         s.energy_error_max,
@@ -405,72 +389,6 @@ struct Static {
     particles: usize,
 }
 
-/// Right-Jacobi-preconditioned BiCGSTAB for K x = b on the free DOFs (`fixed` rows and
-/// columns dropped). The polymer's stiffness is not symmetric: ε_V of a tet ignores the
-/// particle rotations that enter ε_N, so CG does not apply.
-fn bicgstab(
-    kmul: &mut dyn FnMut(&[f64], &mut [f64]),
-    fixed: &[bool],
-    diag: &[f64],
-    b: &[f64],
-    tol: f64,
-) -> (Vec<f64>, usize, f64) {
-    let n = b.len();
-    let dot = |a: &[f64], c: &[f64]| a.iter().zip(c).map(|(x, y)| x * y).sum::<f64>();
-    let mut w = vec![0.0; n];
-    let mut op = |v: &[f64], out: &mut [f64]| {
-        for i in 0..n {
-            w[i] = if fixed[i] { 0.0 } else { v[i] / diag[i] };
-        }
-        kmul(&w, out);
-        for i in 0..n {
-            if fixed[i] {
-                out[i] = 0.0;
-            }
-        }
-    };
-    let bn = dot(b, b).sqrt();
-    let mut y = vec![0.0; n];
-    let mut r = b.to_vec();
-    let r0 = r.clone();
-    let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
-    let (mut v, mut p, mut s, mut t) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    let (mut it, mut rel) = (0, 1.0);
-    while it < 20_000 && rel > tol {
-        it += 1;
-        let rho1 = dot(&r0, &r);
-        let beta = (rho1 / rho) * (alpha / omega);
-        rho = rho1;
-        for i in 0..n {
-            p[i] = r[i] + beta * (p[i] - omega * v[i]);
-        }
-        op(&p, &mut v);
-        alpha = rho / dot(&r0, &v);
-        for i in 0..n {
-            s[i] = r[i] - alpha * v[i];
-        }
-        let sn = dot(&s, &s).sqrt() / bn;
-        if sn < tol {
-            for i in 0..n {
-                y[i] += alpha * p[i];
-            }
-            rel = sn;
-            break;
-        }
-        op(&s, &mut t);
-        omega = dot(&t, &s) / dot(&t, &t);
-        for i in 0..n {
-            y[i] += alpha * p[i] + omega * s[i];
-            r[i] = s[i] - omega * t[i];
-        }
-        rel = dot(&r, &r).sqrt() / bn;
-    }
-    let x = (0..n)
-        .map(|i| if fixed[i] { 0.0 } else { y[i] / diag[i] })
-        .collect();
-    (x, it, rel)
-}
-
 /// Static uniaxial strain `eps` along z of a prism model: faces z = lo (u_z = 0) and z = hi
 /// (u_z = eps H) prescribed, every other DOF free (frictionless platens), rigid modes removed
 /// at two nodes of the bottom face. Matrix-free: `Domain::internal_forces` is K·u (linear
@@ -517,30 +435,13 @@ fn static_uniaxial(prep: &Prepared, eps: f64, dt: f64, e_n: f64, e_t: f64) -> St
     fixed[6 * a] = true;
     fixed[6 * a + 1] = true;
     fixed[6 * b + 1] = true;
-    // Jacobi diagonal from the facet stiffness (A/ℓ)(E_T I + (E_N − E_T) n nᵀ).
-    let mut diag = vec![0.0; ndof];
-    let f = &dom.facets;
-    for k in 0..f.len() {
-        let s = f.area[k] / f.length[k];
-        let d = |v: DVec3| s * (e_t * v.length_squared() + (e_n - e_t) * f.n[k].dot(v).powi(2));
-        for (p, r) in [(f.i[k] as usize, f.ri[k]), (f.j[k] as usize, f.rj[k])] {
-            for c in 0..3 {
-                let e = DVec3::AXES[c];
-                diag[6 * p + c] += d(e);
-                diag[6 * p + 3 + c] += d(r.cross(e));
-            }
-        }
-    }
+    let diag = facet_diagonal(&dom, e_n, e_t);
     let mut kmul = |v: &[f64], out: &mut [f64]| dom.internal_forces(v, dt, out);
-    let mut fp = vec![0.0; ndof];
-    kmul(&up, &mut fp);
-    let rhs: Vec<f64> = (0..ndof)
-        .map(|i| if fixed[i] { 0.0 } else { -fp[i] })
-        .collect();
-    let (mut u, iterations, residual) = bicgstab(&mut kmul, &fixed, &diag, &rhs, 1e-9);
-    for i in 0..ndof {
-        u[i] += up[i];
-    }
+    let Solution {
+        x: u,
+        iterations,
+        residual,
+    } = solve_prescribed(&mut kmul, &fixed, &up, &diag, 1e-9);
     let mut fint = vec![0.0; ndof];
     kmul(&u, &mut fint);
     let reaction: f64 = top.iter().map(|&p| fint[6 * p + 2]).sum();
