@@ -60,7 +60,11 @@ fn a_two_particle_facet_force_is_the_hand_computed_value() {
     // By hand, in global axes: r = x_c − x, ⟦u⟧ = u_j + θ_j × r_j − u_i − θ_i × r_i, the
     // traction (e_n (n·⟦u⟧) n + e_t (⟦u⟧ − (n·⟦u⟧) n)) / ℓ, the force F = A · traction on j and
     // −F on i, moments r × (±F).
-    let (xi, xj, c) = (DVec3::ZERO, DVec3::new(1.0, 2.0, 2.0), DVec3::new(0.5, 1.2, 0.9));
+    let (xi, xj, c) = (
+        DVec3::ZERO,
+        DVec3::new(1.0, 2.0, 2.0),
+        DVec3::new(0.5, 1.2, 0.9),
+    );
     let (ri, rj) = (c - xi, c - xj);
     let v = |k: usize| DVec3::new(u[k], u[k + 1], u[k + 2]);
     let jump = v(6) + v(9).cross(rj) - v(0) - v(3).cross(ri);
@@ -129,7 +133,10 @@ fn internal_forces_are_the_gradient_of_the_stored_energy() {
 fn forces_and_energy_are_the_same_bits_on_1_2_and_3_threads() {
     // Long enough for the parallel assembly path.
     let n = PARALLEL_MIN_FACETS + 2001;
-    let mdl = model(Chain::new(n, 0.01, 1e-4).mesh(), Spring::new(E_N, E_T, 2500.0));
+    let mdl = model(
+        Chain::new(n, 0.01, 1e-4).mesh(),
+        Spring::new(E_N, E_T, 2500.0),
+    );
     assert!(mdl.facets.len() >= PARALLEL_MIN_FACETS);
     let u = wiggle(3 * n, 11, 1e-5);
     let on = |threads: usize| {
@@ -147,8 +154,16 @@ fn forces_and_energy_are_the_same_bits_on_1_2_and_3_threads() {
     assert!(f1.iter().any(|x| *x != 0.0) && e1 > 0.0);
     for threads in [2, 3] {
         let (f, e) = on(threads);
-        assert_eq!(e.to_bits(), e1.to_bits(), "stored energy on {threads} threads");
-        if let Some(k) = f.iter().zip(&f1).position(|(a, b)| a.to_bits() != b.to_bits()) {
+        assert_eq!(
+            e.to_bits(),
+            e1.to_bits(),
+            "stored energy on {threads} threads"
+        );
+        if let Some(k) = f
+            .iter()
+            .zip(&f1)
+            .position(|(a, b)| a.to_bits() != b.to_bits())
+        {
             panic!("f_int[{k}] on {threads} threads: {:e} vs {:e}", f[k], f1[k]);
         }
     }

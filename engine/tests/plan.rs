@@ -84,8 +84,8 @@ fn a_particle_touched_by_no_facet_goes_to_the_coarsest_level() {
     }
     mesh.facets.centroid.pop();
     mesh.facets.area.pop();
-    let m = build::single_material(mesh, "TestSpring", Arc::new(Spring::new(1e9, 0.0, 1e3)))
-        .unwrap();
+    let m =
+        build::single_material(mesh, "TestSpring", Arc::new(Spring::new(1e9, 0.0, 1e3))).unwrap();
     let levels = plan(&[0, 1], 3).levels(&m).unwrap();
     assert_eq!(levels[0], level(&[0], &[0, 1], &[1]));
     assert_eq!(levels[1], level(&[1], &[1, 2], &[1]));

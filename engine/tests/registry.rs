@@ -53,8 +53,8 @@ fn a_spec_takes_the_documented_defaults() {
     assert_eq!((m.normal, m.tangential), (3e9, 0.0));
     assert_eq!(s.value.density(), 1000.0);
     assert!(!s.value.uses_volumetric_strain());
-    let coupled = parse_spec::<dyn MaterialKernel>(&r, "TestSpring(e_n: 3e9, coupling: 1e8)")
-        .unwrap();
+    let coupled =
+        parse_spec::<dyn MaterialKernel>(&r, "TestSpring(e_n: 3e9, coupling: 1e8)").unwrap();
     assert!(coupled.value.uses_volumetric_strain());
     let e = parse_spec::<dyn MaterialKernel>(&r, "TestSpring(e_n: 3e9, e_m: 1)").unwrap_err();
     assert_eq!(

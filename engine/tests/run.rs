@@ -33,8 +33,11 @@ fn bar(n: usize, dt: f64, duration: f64) -> String {
 fn a_run_records_the_integrator_columns_monitors_and_a_closed_energy_ledger() {
     // c = √(E/ρ) = 5064 m/s; h/c = 1.97 µs is the stable step. 100 particles, 150 steps of
     // 1 µs: the front (1 cm per ~2 µs) has passed the middle (0.5 m ≈ 99 µs).
-    let prep = run::prepare(scene(&test_registry(), &bar(100, 1e-6, 1.5e-4)), &Exec::Current)
-        .unwrap();
+    let prep = run::prepare(
+        scene(&test_registry(), &bar(100, 1e-6, 1.5e-4)),
+        &Exec::Current,
+    )
+    .unwrap();
     assert_eq!(prep.n_steps(), 150);
     let s = run_kept(prep);
     assert_eq!(s.status, Status::Completed, "{}", s.message);
@@ -51,14 +54,25 @@ fn a_run_records_the_integrator_columns_monitors_and_a_closed_energy_ledger() {
     let f = column(h, "F_left");
     let tail = f[100..].iter().sum::<f64>() / 51.0;
     let rho_c_a = 7800.0 * (2e11f64 / 7800.0).sqrt() * 1e-4;
-    assert!((tail + rho_c_a).abs() < 0.05 * rho_c_a, "F_left {tail} N vs {rho_c_a} N");
+    assert!(
+        (tail + rho_c_a).abs() < 0.05 * rho_c_a,
+        "F_left {tail} N vs {rho_c_a} N"
+    );
     // The middle has started to move with the wave (−1 m/s) by the end.
     let v = column(h, "v_middle");
-    assert!(v[0] == 0.0 && v[150] < -0.5, "v_middle at the end {}", v[150]);
+    assert!(
+        v[0] == 0.0 && v[150] < -0.5,
+        "v_middle at the end {}",
+        v[150]
+    );
     // Energy ledger: with the shadow kinetic energy ½vᵀMv − (Δt²/8)aᵀMa, which central
     // difference conserves on a linear system, the balance closes to round-off; with the plain
     // kinetic energy to within the O(Δt²) difference.
-    assert!(s.energy_error_max < 1e-9, "energy error {:e}", s.energy_error_max);
+    assert!(
+        s.energy_error_max < 1e-9,
+        "energy error {:e}",
+        s.energy_error_max
+    );
     let e = s.energies;
     assert!(e.external_work > 0.0);
     let balance = e.kinetic + e.stored - e.external_work;

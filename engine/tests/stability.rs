@@ -50,7 +50,10 @@ fn gershgorin_bound_of_a_chain_is_two_over_omega_max() {
     // Controlled by an interior particle (the ends have one spring: 2k/m).
     assert!(g.particle > 0 && g.particle < 49, "{}", g.particle);
     let rows = gershgorin_rows(&d);
-    assert!((rows[0] - 2.0 * k / m).abs() < 1e-12 * rows[0], "x row of particle 0");
+    assert!(
+        (rows[0] - 2.0 * k / m).abs() < 1e-12 * rows[0],
+        "x row of particle 0"
+    );
     // The tangential rows (y, z) carry e_t: a quarter of the normal bound.
     assert!((rows[3 * 10 + 1] - k / m).abs() < 1e-12 * k / m);
 }
@@ -89,7 +92,9 @@ fn a_step_above_the_bound_is_refused_and_one_below_runs() {
         )
     };
     let prep = run::prepare(scene(&test_registry(), &text(1.01 * bound)), &Exec::Current).unwrap();
-    let why = prep.refusal().expect("a step 1 % above the bound is refused");
+    let why = prep
+        .refusal()
+        .expect("a step 1 % above the bound is refused");
     assert!(
         why.starts_with(&format!(
             "the step {:.4e} s on level 0 (subdomain whole) exceeds its guaranteed stable step {:.4e} s (Gershgorin bound",

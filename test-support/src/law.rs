@@ -22,8 +22,8 @@ ldpm_engine::plugin_params! {
 }
 
 impl Spring {
-    /// A spring law with normal modulus `e_n` and tangential modulus `e_t` [Pa], density
-    /// `density` [kg/m³], no volumetric coupling.
+    /// A spring law with normal modulus `e_n` and tangential modulus `e_t` (Pa), density
+    /// `density` (kg/m³), no volumetric coupling.
     pub fn new(e_n: f64, e_t: f64, density: f64) -> Self {
         Spring {
             e_n,

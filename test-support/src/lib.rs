@@ -12,7 +12,7 @@
 //!   (Jacobi-preconditioned BiCGSTAB on the action of the stiffness), with prescribed DOFs.
 //! - Built-in test plugins, so the engine is tested with no plugin crate:
 //!   [`law::Spring`] (linear springs, optionally coupled to the tet volumetric strain),
-//!   [`mesh::TestChain`] and [`mesh::TestTets`] (a chain of particles, two tets),
+//!   [`mesh::Chain`] and [`mesh::Tets`] (a chain of particles, two tets),
 //!   [`splitter::Bands`] (levels by bands of x) and [`stepper::Leapfrog`] (central difference
 //!   on one level, written on the engine's `explicit` stages).
 

@@ -23,7 +23,7 @@ ldpm_engine::plugin_params! {
 }
 
 impl Chain {
-    /// A chain of `n` particles `spacing` [m] apart with facets of area `area` [m²] and
+    /// A chain of `n` particles `spacing` (m) apart with facets of area `area` (m²) and
     /// translational DOFs only.
     pub fn new(n: usize, spacing: f64, area: f64) -> Self {
         Chain {
@@ -79,7 +79,7 @@ impl MeshSource for Chain {
 }
 
 /// The particles of [`Tets`]: the unit corner tet (0, 1, 2, 3) and the tet (1, 2, 3, 4) on
-/// its slanted face [m].
+/// its slanted face (m).
 pub const TET_POINTS: [[f64; 3]; 5] = [
     [0.0, 0.0, 0.0],
     [1.0, 0.0, 0.0],

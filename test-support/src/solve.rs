@@ -139,7 +139,7 @@ pub fn solve_prescribed(
 }
 
 /// The diagonal of the elastic stiffness of `domain`'s facets with normal and tangential
-/// moduli `e_n`, `e_t` [Pa], for the Jacobi preconditioner: each facet adds
+/// moduli `e_n`, `e_t` (Pa), for the Jacobi preconditioner: each facet adds
 /// (A/ℓ)(e_t |v|² + (e_n − e_t)(n·v)²) for v = e_c (translation c) and v = r × e_c (rotation
 /// c, when the domain carries rotations) of each of its particles.
 pub fn facet_diagonal(domain: &Domain, e_n: f64, e_t: f64) -> Vec<f64> {
