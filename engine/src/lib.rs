@@ -9,7 +9,9 @@
 //! - [`sets`]: particle sets and material regions.
 //! - [`scenario`]: the RON scene file, validated before any work.
 //! - [`build`]: scene + mesh → [`model::Model`] (facet frames, masses, boundary conditions).
-//! - [`model`]: the model and its computational [`model::Domain`]s (force assembly).
+//! - [`model`]: the model and its computational [`model::Domain`]s: facet geometry
+//!   ([`model::facets`]), boundary time functions ([`model::boundary`]), the chunked force
+//!   assembly ([`model::assembly`]) and subdomains ([`model::domain`]).
 //! - [`kinematics`]: displacement jump and facet strains (§4).
 //! - [`material`]: the facet-law trait and the fused per-range kernel.
 //! - [`plan`]: split plans: a time level per facet, the splitter trait, the ideal speedup.
@@ -22,6 +24,7 @@
 //! - [`registry`]: plugins by name.
 //! - [`params`]: [`plugin_params!`], one declaration for a plugin's parameters, defaults and docs.
 //! - [`span`]: positions of values in a RON text; [`error`]: the error types of every layer.
+//! - [`rng`], [`morton`]: the seeded random generators and the Morton (Z-order) key.
 
 // Index loops are the clearest form of the numerical kernels, and `!(x > 0.0)` is how a range
 // check rejects NaN as well.
@@ -38,10 +41,12 @@ pub mod material;
 pub mod material_check;
 pub mod mesh;
 pub mod model;
+pub mod morton;
 pub mod output;
 pub mod params;
 pub mod plan;
 pub mod registry;
+pub mod rng;
 pub mod run;
 pub mod scenario;
 pub mod sets;
