@@ -91,7 +91,7 @@ fn cube50_elastic_constants() {
         let de = r.e / (e_aff * 60.273e9) - 1.0;
         let dnu = r.nu / nu_aff - 1.0;
         println!(
-            "chrono-cube50 alpha {alpha}: E = {:.4e} Pa ({:+.2}% vs affine), nu = {:.4} ({:+.2}% vs affine {:.4}), CG {} its",
+            "chrono-cube50 alpha {alpha}: E = {:.4e} Pa ({:+.2}% vs affine), nu = {:.4} ({:+.2}% vs affine {:.4}), BiCGSTAB {} its",
             r.e, 100.0 * de, r.nu, 100.0 * dnu, nu_aff, r.iterations
         );
         assert!(de.abs() < 0.15 && dnu.abs() < 0.25);

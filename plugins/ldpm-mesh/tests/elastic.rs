@@ -31,7 +31,7 @@ fn prism_apparent_e_and_nu_match_affine_estimates() {
         let de = r.e / (e_aff * e0) - 1.0;
         let dnu = r.nu / nu_aff - 1.0;
         println!(
-            "alpha {alpha}: E = {:.4e} Pa (affine {:.4e}, {:+.2}%), nu = {:.4} (affine {:.4}, {:+.2}%), CG {} its, residual {:.1e}, {:.2} s",
+            "alpha {alpha}: E = {:.4e} Pa (affine {:.4e}, {:+.2}%), nu = {:.4} (affine {:.4}, {:+.2}%), BiCGSTAB {} its, residual {:.1e}, {:.2} s",
             r.e, e_aff * e0, 100.0 * de, r.nu, nu_aff, 100.0 * dnu, r.iterations, r.residual, t.elapsed().as_secs_f64()
         );
         assert!(r.residual < 1e-8);

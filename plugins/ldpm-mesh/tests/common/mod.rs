@@ -6,7 +6,7 @@ use ldpm_elastic::Elastic;
 use ldpm_engine::build;
 use ldpm_engine::mesh::MeshData;
 use ldpm_engine::model::Domain;
-use nalgebra::DVector;
+use ldpm_test_support::solve::{facet_diagonal, solve_prescribed, Solution};
 use std::sync::Arc;
 
 /// Affine estimates of an elastic LDPM lattice: (E / E0, ν).
@@ -24,7 +24,7 @@ pub struct Apparent {
     pub e: f64,
     /// Apparent Poisson's ratio [-].
     pub nu: f64,
-    /// CG iterations.
+    /// BiCGSTAB iterations.
     pub iterations: usize,
     /// Final relative residual.
     pub residual: f64,
@@ -32,10 +32,10 @@ pub struct Apparent {
 
 /// Static solve: the prism [lo, hi] loaded along x by prescribed normal displacements on the
 /// faces x = lo.x (0) and x = hi.x (ε L), lateral faces free; rigid modes removed by fixing
-/// u_y, u_z of one node and u_z of another on the x = lo.x face. Matrix-free Jacobi-
-/// preconditioned CG with `Domain::internal_forces` as K·u. Returns E = σ/ε with σ the
-/// reaction over the nominal cross-section, and ν from a least-squares fit of the lateral
-/// displacements.
+/// u_y, u_z of one node and u_z of another on the x = lo.x face. Matrix-free: the static
+/// solver of ldpm-test-support (Jacobi-preconditioned BiCGSTAB) with `Domain::internal_forces`
+/// as K·u. Returns E = σ/ε with σ the reaction over the nominal cross-section, and ν from a
+/// least-squares fit of the lateral displacements.
 pub fn uniaxial(mesh: MeshData, e0: f64, alpha: f64) -> Apparent {
     let x = mesh.particles.position.clone();
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
@@ -89,54 +89,13 @@ pub fn uniaxial(mesh: MeshData, e0: f64, alpha: f64) -> Apparent {
     fixed[6 * a + 1] = true;
     fixed[6 * a + 2] = true;
     fixed[6 * b + 2] = true;
-    // Jacobi diagonal from the facet stiffness (A/ℓ)(E_T I + (E_N − E_T) n nᵀ).
-    let mut diag = vec![0.0; ndof];
-    let f = &dom.facets;
-    let et = alpha * e0;
-    for k in 0..f.len() {
-        let s = f.area[k] / f.length[k];
-        let d = |v: DVec3| s * (et * v.length_squared() + (e0 - et) * f.n[k].dot(v).powi(2));
-        for (p, r) in [(f.i[k] as usize, f.ri[k]), (f.j[k] as usize, f.rj[k])] {
-            for c in 0..3 {
-                let e = DVec3::AXES[c];
-                diag[6 * p + c] += d(e);
-                diag[6 * p + 3 + c] += d(r.cross(e));
-            }
-        }
-    }
-    // K·v on the free DOFs (rows of fixed DOFs zeroed).
-    let free = DVector::from_fn(ndof, |i, _| if fixed[i] { 0.0 } else { 1.0 });
-    let mut kmul = |v: &DVector<f64>| {
-        let mut out = DVector::zeros(ndof);
-        dom.internal_forces(v.as_slice(), 0.0, out.as_mut_slice());
-        out.component_mul(&free)
-    };
-    let up = DVector::from_vec(up);
-    let diag = DVector::from_vec(diag);
-    // Jacobi-preconditioned CG for K u = −K u_p on the free DOFs.
-    let mut r = -kmul(&up);
-    let bnorm = r.norm();
-    let mut u = DVector::zeros(ndof);
-    let mut z = r.component_div(&diag);
-    let mut p = z.clone();
-    let mut rz = r.dot(&z);
-    let (mut it, mut rel) = (0, 1.0);
-    while it < 20000 {
-        let q = kmul(&p);
-        let step = rz / p.dot(&q);
-        u.axpy(step, &p, 1.0);
-        r.axpy(-step, &q, 1.0);
-        it += 1;
-        rel = r.norm() / bnorm;
-        if rel < 1e-9 {
-            break;
-        }
-        z = r.component_div(&diag);
-        let rz2 = r.dot(&z);
-        p = &z + &p * (rz2 / rz);
-        rz = rz2;
-    }
-    let u = (u + up).as_slice().to_vec();
+    let diag = facet_diagonal(&dom, e0, alpha * e0);
+    let mut kmul = |v: &[f64], out: &mut [f64]| dom.internal_forces(v, 0.0, out);
+    let Solution {
+        x: u,
+        iterations,
+        residual,
+    } = solve_prescribed(&mut kmul, &fixed, &up, &diag, 1e-9);
     let mut fint = vec![0.0; ndof];
     dom.internal_forces(&u, 0.0, &mut fint);
     let reaction: f64 = far.iter().map(|&p| fint[6 * p]).sum();
@@ -162,7 +121,7 @@ pub fn uniaxial(mesh: MeshData, e0: f64, alpha: f64) -> Apparent {
     Apparent {
         e: sigma / eps,
         nu: -(eyy + ezz) / (2.0 * eps),
-        iterations: it,
-        residual: rel,
+        iterations,
+        residual,
     }
 }
