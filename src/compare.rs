@@ -185,7 +185,7 @@ fn run_one(scene: &Arc<Scene>, reg: &Registry, spec: &str, exec: &Exec) -> Resul
     Ok(
         match run::prepare_with(scene, &integrator.name, &*integrator.value, exec) {
             Ok(p) => run::run(p, &opts, exec),
-            Err((status, msg)) => Summary::failed(&file, status, msg),
+            Err(e) => Summary::failed(&file, e.status(), e.to_string()),
         },
     )
 }

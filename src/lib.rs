@@ -62,7 +62,7 @@ pub fn list_text(reg: &Registry) -> String {
 /// Load and prepare a scene (no time step taken); set-up work runs on `exec`.
 pub fn prepare(path: &Path, reg: &Registry, exec: &Exec) -> Result<Prepared, (Status, String)> {
     let scene = Scene::load(path, reg).map_err(|e: SceneError| (Status::Error, e.to_string()))?;
-    run::prepare(scene, exec)
+    run::prepare(scene, exec).map_err(|e| (e.status(), e.to_string()))
 }
 
 /// Run a scene file as `ldpm run` does, on `exec`'s threads; never panics on bad input.

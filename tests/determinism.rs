@@ -99,7 +99,7 @@ fn prepared(integrator: &str, duration: f64) -> Prepared {
         Path::new("tests"),
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let p = run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
+    let p = run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{e}"));
     assert!(p.refusal().is_none(), "{:?}", p.refusal());
     p
 }
@@ -267,7 +267,7 @@ fn allocations_of_run(integrator: &str, duration: f64, dir: &Path) -> (u64, u64)
         Path::new("tests"),
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let p = run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
+    let p = run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{e}"));
     let opts = RunOptions {
         out_dir: Some(dir.to_path_buf()),
         ..Default::default()

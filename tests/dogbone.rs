@@ -87,7 +87,7 @@ fn run_with(
     let scene =
         Scene::compile_with_mesh(parsed, Some(mesh.clone()), text, file, &dir.join(file), dir)
             .unwrap_or_else(|e| panic!("{e}"));
-    let prepared = run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
+    let prepared = run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{e}"));
     let summary = run::run(
         prepared,
         &RunOptions {

@@ -29,7 +29,7 @@ fn suggested_ratio_is_capped_by_the_stable_step_of_l() {
     )
     .unwrap();
     let prep = run::prepare(scene, &Exec::Current)
-        .map_err(|e| e.1)
+        .map_err(|e| e.to_string())
         .unwrap();
     assert!(prep.problems.is_empty(), "{:?}", prep.problems);
     let m = prep.stepper.macro_step() / prep.scene.file.integrator.value.fine_step();

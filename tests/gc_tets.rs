@@ -88,7 +88,7 @@ fn partition_closed_over_tets_keeps_gc_ratio_one_equal_to_central_difference() {
     let gc = format!("GravouilCombescure(dt: {DT:e}, ratio: 1)");
     let cd = format!("CentralDifference(dt: {DT:e})");
     // The partition `ldpm run` uses, and the splitter's own.
-    let prep = run::prepare(scene(&gc), &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
+    let prep = run::prepare(scene(&gc), &Exec::Current).unwrap_or_else(|e| panic!("{e}"));
     let closed = prep.plan.clone();
     let moved = prep.closed_over_tets;
     let sc = scene(&gc);

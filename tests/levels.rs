@@ -114,7 +114,7 @@ fn zones_give_three_levels_closed_over_tets() {
 #[test]
 fn central_difference_accepts_a_three_level_plan_and_runs_one_level() {
     let prep = run::prepare(scene("CentralDifference(dt: 1e-7)"), &Exec::Current)
-        .unwrap_or_else(|e| panic!("{}", e.1));
+        .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(prep.plan.n_levels, 3);
     let text = ldpm::check_text(&prep);
     assert!(
@@ -152,9 +152,9 @@ fn gravouil_combescure_refuses_a_three_level_plan_with_a_clear_message() {
     )
     .err()
     .expect("refused");
-    assert_eq!(e.0, Status::Error);
+    assert_eq!(e.status(), Status::Error);
     assert_eq!(
-        e.1,
+        e.to_string(),
         "integrator GravouilCombescure: the splitter's plan has 3 levels but GravouilCombescure runs at most 2; give it a splitter with two levels (Region, ByStableStep, ByMaterial)"
     );
 }

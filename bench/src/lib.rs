@@ -593,7 +593,7 @@ fn gc_speedup(
         p.duration = Positive(duration);
         let scene = Scene::compile_with_mesh(p, Some(mesh.clone()), &text, &file, path, &dir)
             .map_err(|e| e.to_string())?;
-        run::prepare(scene, &exec).map_err(|e| e.1)
+        run::prepare(scene, &exec).map_err(|e| e.to_string())
     };
     let prepared = |integrator: Option<&str>| prepared_for(integrator, duration);
     let mut out = GcResult {

@@ -178,12 +178,23 @@ fn the_bands_splitter_makes_three_levels() {
 #[test]
 fn a_three_level_plan_is_refused_by_a_one_level_integrator() {
     let sc = scene(&test_registry(), BANDED);
-    let Err((status, message)) = run::prepare(sc, &Exec::Current) else {
+    let Err(e) = run::prepare(sc, &Exec::Current) else {
         panic!("a three-level plan was accepted by TestLeapfrog");
     };
-    assert_eq!(status, run::Status::Error);
+    assert_eq!(e.status(), run::Status::Error);
+    assert!(matches!(
+        e,
+        run::PrepareError::Build {
+            source: ldpm_engine::integrator::BuildError::Levels {
+                levels: 3,
+                max: 1,
+                ..
+            },
+            ..
+        }
+    ));
     assert_eq!(
-        message,
+        e.to_string(),
         "integrator TestLeapfrog: the splitter's plan has 3 levels but TestLeapfrog runs at most 1; use a splitter that returns one level"
     );
     // One band: one level, accepted, and the summary's level is the whole model.

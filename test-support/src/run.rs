@@ -7,7 +7,7 @@ use ldpm_engine::scenario::Scene;
 /// Prepare a scene on the current pool; panics with the status and message on failure.
 #[track_caller]
 pub fn prepare(scene: Scene) -> Prepared {
-    run::prepare(scene, &Exec::Current).unwrap_or_else(|(s, m)| panic!("{s:?}: {m}"))
+    run::prepare(scene, &Exec::Current).unwrap_or_else(|e| panic!("{:?}: {e}", e.status()))
 }
 
 /// The options of an in-memory run: no files, history and final displacement kept.

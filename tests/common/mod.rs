@@ -22,7 +22,7 @@ pub fn scene(text: &str) -> Scene {
 
 /// Parse, compile and prepare a scene given as text.
 pub fn prepared(text: &str) -> Prepared {
-    run::prepare(scene(text), &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1))
+    run::prepare(scene(text), &Exec::Current).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Copy of the DOF vector of the single part of a prepared scene: (u, v).

@@ -118,8 +118,45 @@ impl Prepared {
     }
 }
 
+/// Why a scene cannot be prepared: its splitter failed, its plan does not fit the model, or
+/// its integrator cannot build a stepper on the plan.
+#[derive(Debug, thiserror::Error)]
+pub enum PrepareError {
+    /// The splitter refused the model.
+    #[error("splitter {splitter}: {message}")]
+    Split {
+        /// Splitter name.
+        splitter: String,
+        /// Its words.
+        message: String,
+    },
+    /// The splitter's plan does not fit the model.
+    #[error("splitter {splitter}: {source}")]
+    Plan {
+        /// Splitter name.
+        splitter: String,
+        /// What is wrong with the plan.
+        source: crate::plan::PlanError,
+    },
+    /// The integrator cannot run on the plan.
+    #[error("integrator {integrator}: {source}")]
+    Build {
+        /// Integrator name.
+        integrator: String,
+        /// Why.
+        source: crate::integrator::BuildError,
+    },
+}
+
+impl PrepareError {
+    /// The run status of a scene that cannot be prepared.
+    pub fn status(&self) -> Status {
+        Status::Error
+    }
+}
+
 /// Prepare a scene with its own integrator (see [`prepare_with`]).
-pub fn prepare(scene: Scene, exec: &Exec) -> Result<Prepared, (Status, String)> {
+pub fn prepare(scene: Scene, exec: &Exec) -> Result<Prepared, PrepareError> {
     let scene = Arc::new(scene);
     let name = scene.file.integrator.name.clone();
     prepare_with(&scene, &name, &*scene.file.integrator.value, exec)
@@ -134,7 +171,7 @@ pub fn prepare_with(
     name: &str,
     spec: &dyn IntegratorSpec,
     exec: &Exec,
-) -> Result<Prepared, (Status, String)> {
+) -> Result<Prepared, PrepareError> {
     let model = &scene.model;
     let ctx = SplitContext {
         dt: spec.fine_step(),
@@ -144,15 +181,23 @@ pub fn prepare_with(
             s.name.clone(),
             s.value
                 .split(model, &ctx)
-                .map_err(|e| (Status::Error, format!("splitter {}: {e}", s.name)))?,
+                .map_err(|message| PrepareError::Split {
+                    splitter: s.name.clone(),
+                    message,
+                })?,
         ),
         None => ("Single".to_string(), SplitPlan::single(model)),
     };
-    let (plan, closed_over_tets) =
-        close(plan, model).map_err(|e| (Status::Error, format!("splitter {splitter}: {e}")))?;
+    let (plan, closed_over_tets) = close(plan, model).map_err(|source| PrepareError::Plan {
+        splitter: splitter.clone(),
+        source,
+    })?;
     let stepper = exec
         .install(|| spec.build(model, &plan, exec))
-        .map_err(|e| (Status::Error, format!("integrator {name}: {e}")))?;
+        .map_err(|source| PrepareError::Build {
+            integrator: name.to_string(),
+            source,
+        })?;
     let (checks, problems) = check_steps(&*stepper);
     Ok(Prepared {
         scene: scene.clone(),

@@ -103,7 +103,7 @@ fn dogbone_reaction_history_and_peak_match_central_difference() {
 
     // The scene itself runs through the run loop and completes.
     let summary = run::run(
-        run::prepare(sc, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1)),
+        run::prepare(sc, &Exec::Current).unwrap_or_else(|e| panic!("{e}")),
         &RunOptions {
             no_files: true,
             ..Default::default()

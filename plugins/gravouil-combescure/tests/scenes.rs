@@ -22,7 +22,7 @@ fn documented_parameters_match_the_fields() {
 #[test]
 fn bimaterial_bar_scene_runs_with_interface_diagnostics() {
     let sc = scenario_file("bimaterial-bar.ron");
-    let prep = run::prepare(sc, &Exec::Current).unwrap_or_else(|e| panic!("{}", e.1));
+    let prep = run::prepare(sc, &Exec::Current).unwrap_or_else(|e| panic!("{e}"));
     assert!(prep.problems.is_empty(), "{:?}", prep.problems);
     let lines = prep.stepper.describe().join("\n");
     println!("{lines}");
@@ -82,7 +82,7 @@ fn prepared(integrator: &str, splitter: &str) -> Result<run::Prepared, String> {
         std::path::Path::new("."),
     )
     .map_err(|e| e.to_string())?;
-    run::prepare(sc, &Exec::Current).map_err(|e| e.1)
+    run::prepare(sc, &Exec::Current).map_err(|e| e.to_string())
 }
 
 #[test]

@@ -30,8 +30,8 @@ fn text(dt: f64, m: usize, duration: f64) -> String {
 
 /// Guaranteed stable steps (S, L) of the split with ratio m.
 fn bounds(m: usize) -> (f64, f64) {
-    let p = run::prepare(scene(&text(1e-9, m, 1e-6)), &Exec::Current)
-        .unwrap_or_else(|e| panic!("{}", e.1));
+    let p =
+        run::prepare(scene(&text(1e-9, m, 1e-6)), &Exec::Current).unwrap_or_else(|e| panic!("{e}"));
     let get = |n: &str| p.checks.iter().find(|c| c.name == n).unwrap().stable.dt;
     (get("S"), get("L"))
 }
@@ -56,7 +56,7 @@ fn coarse_step_above_the_stable_step_of_l_is_refused_and_just_below_runs_1e5_ste
     let dt_above = 1.01 * l / m as f64;
     assert!(dt_above < s);
     let prep = run::prepare(scene(&text(dt_above, m, 1e-4)), &Exec::Current)
-        .unwrap_or_else(|e| panic!("{}", e.1));
+        .unwrap_or_else(|e| panic!("{e}"));
     let summary = run::run(
         prep,
         &RunOptions {
@@ -124,7 +124,7 @@ fn coarse_step_above_the_stable_step_of_l_is_refused_and_just_below_runs_1e5_ste
     assert!(jump < 1e-9);
     // The same scene through the run loop: its health check agrees.
     let prep = run::prepare(scene(&text(dt, m, 2e4 * m as f64 * dt)), &Exec::Current)
-        .unwrap_or_else(|e| panic!("{}", e.1));
+        .unwrap_or_else(|e| panic!("{e}"));
     assert!(prep.problems.is_empty(), "{:?}", prep.problems);
     let summary = run::run(
         prep,
