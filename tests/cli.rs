@@ -181,8 +181,14 @@ fn nan_stops_the_run_naming_step_time_and_particle_and_keeps_the_history() {
         s.message,
         "NaN or infinity at step 2 (t = 2.000000e-5 s) at particle 0 (subdomain whole); first non-finite traction on facet 0 (particles 0-1); outputs up to the previous row are kept"
     );
+    // Header, steps 0 and 1: the row of step 2 (with the NaN) is not written.
     let csv = std::fs::read_to_string(dir.join("history.csv")).unwrap();
-    assert_eq!(csv.lines().count(), 4, "{csv}");
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(
+        csv.lines().last().unwrap().starts_with("1e-5,1e0,"),
+        "{csv}"
+    );
+    assert!(!csv.to_lowercase().contains("nan"), "{csv}");
 }
 
 #[test]
@@ -397,4 +403,32 @@ fn the_cli_as_a_library_gives_each_failure_its_exit_code_and_message() {
     );
     let cli = Cli::try_parse_from(["ldpm", "check", "scenarios/bar-wave.ron"]).unwrap();
     assert!(execute(cli.cmd, &reg, &ldpm_engine::exec::Exec::Current).is_ok());
+}
+
+#[test]
+fn a_summary_that_cannot_be_written_fails_the_run() {
+    let dir = std::env::temp_dir().join(format!("ldpm-cli-nosummary-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let summary = dir.join("no-such-folder").join("summary.json");
+    let out = ldpm()
+        .args(["run", "scenarios/bar-wave.ron", "--out"])
+        .arg(&dir)
+        .arg("--summary")
+        .arg(&summary)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "error: summary not written: {}: cannot write: ",
+            summary.display()
+        )),
+        "{stderr}"
+    );
+    // The run itself completed and kept its history.
+    assert!(stderr.contains("status: Completed"), "{stderr}");
+    assert!(dir.join("history.csv").exists());
+    assert!(!summary.exists());
+    let _ = std::fs::remove_dir_all(&dir);
 }

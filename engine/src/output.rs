@@ -213,14 +213,56 @@ impl PvdSeries {
             let _ = writeln!(s, "<DataSet timestep=\"{t:e}\" part=\"0\" file=\"{f}\"/>");
         }
         s.push_str("</Collection>\n</VTKFile>\n");
-        std::fs::write(&self.path, s)
-            .map_err(|e| format!("{}: cannot write: {e}", self.path.display()))
+        write_atomic(&self.path, s.as_bytes())
     }
+}
+
+/// Write `bytes` to `path` through a temporary file in the same folder and a rename, so a
+/// reader (or a run killed half-way) sees the old file or the new one, never a torn one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    std::fs::write(&tmp, bytes)
+        .and_then(|()| std::fs::rename(&tmp, path))
+        .map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            format!("{}: cannot write: {e}", path.display())
+        })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pvd_series_is_rewritten_whole_through_a_rename() {
+        let dir = std::env::temp_dir().join(format!("ldpm-pvd-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("series.pvd");
+        let mut p = PvdSeries::new(&path);
+        p.add(0.0, "a_0000.vtu").unwrap();
+        p.add(1e-6, "a_0001.vtu").unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text.matches("<DataSet ").count(), 2, "{text}");
+        assert!(text.ends_with("</Collection>\n</VTKFile>\n"));
+        // No temporary file is left beside it.
+        let left: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(left, vec!["series.pvd".to_string()]);
+        // A folder that does not exist: the error names the file.
+        let bad = dir.join("missing").join("x.pvd");
+        let e = write_atomic(&bad, b"x").unwrap_err();
+        assert!(
+            e.starts_with(&format!("{}: cannot write: ", bad.display())),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn binary_array_is_a_byte_count_then_the_bytes_in_base64() {

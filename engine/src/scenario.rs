@@ -894,6 +894,25 @@ impl Compiler<'_> {
         }
         let mut names = std::collections::BTreeSet::new();
         for (i, m) in scene.monitors.iter().enumerate() {
+            let name = m.parts().0;
+            let bad = if name.trim().is_empty() {
+                Some("is empty".to_string())
+            } else if let Some(c) = name.chars().find(|c| matches!(c, ',' | '"' | '\n' | '\r')) {
+                Some(format!(
+                    "contains {c:?}, which would break the columns of history.csv"
+                ))
+            } else if crate::run::LEDGER_COLUMNS.contains(&name) {
+                Some("is the name of a history column of the energy ledger".to_string())
+            } else {
+                None
+            };
+            if let Some(why) = bad {
+                return Err(err(
+                    &[Field("monitors"), Index(i), Field("name")],
+                    K::Monitor,
+                    format!("monitor name {name:?} {why}; choose another name"),
+                ));
+            }
             if !names.insert(m.parts().0.to_string()) {
                 return Err(err(
                     &[Field("monitors"), Index(i), Field("name")],

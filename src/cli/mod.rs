@@ -223,9 +223,10 @@ pub fn execute(cmd: Cmd, reg: &Registry, exec: &Exec) -> Result<(), Failure> {
             let s = run_file(&scene, reg, &opts, exec);
             if let Some(path) = summary {
                 let text = serde_json::to_string_pretty(&s).expect("summary serialises");
-                if let Err(e) = std::fs::write(&path, text) {
-                    // Reported, but the run's own status decides the exit code.
-                    eprintln!("error: {}: cannot write summary: {e}", path.display());
+                if let Err(e) = ldpm_engine::output::write_atomic(&path, text.as_bytes()) {
+                    // A summary that was asked for and not written fails the run.
+                    eprint!("{}", summary_text(&s));
+                    return Err(Failure::new(format!("summary not written: {e}"), 1));
                 }
             }
             if s.status != Status::Completed {

@@ -148,7 +148,11 @@ impl Health {
 
 /// Where the first NaN or infinity is: particle, part and first non-finite traction.
 fn nonfinite_message(step: u64, t: f64, parts: &[Part<'_>]) -> String {
-    let (p, name) = find_nonfinite(parts).unwrap_or((0, "?"));
+    let at = match find_nonfinite(parts) {
+        Some((p, name)) => format!("at particle {p} (subdomain {name})"),
+        None => "in the energy ledger (every displacement, velocity and acceleration is finite)"
+            .to_string(),
+    };
     let facet = parts
         .iter()
         .find_map(|q| {
@@ -167,16 +171,18 @@ fn nonfinite_message(step: u64, t: f64, parts: &[Part<'_>]) -> String {
         })
         .unwrap_or_default();
     format!(
-        "NaN or infinity at step {step} (t = {t:.6e} s) at particle {p} (subdomain {name}){facet}; outputs up to the previous row are kept"
+        "NaN or infinity at step {step} (t = {t:.6e} s) {at}{facet}; outputs up to the previous row are kept"
     )
 }
 
-/// First non-finite DOF: (model particle, part name).
+/// First DOF with a non-finite displacement, velocity or acceleration: (model particle, part
+/// name).
 fn find_nonfinite(parts: &[Part<'_>]) -> Option<(u32, &'static str)> {
     for p in parts {
         let n = p.domain.ndof;
-        for (k, (u, v)) in p.state.u.iter().zip(&p.state.v).enumerate() {
-            if !u.is_finite() || !v.is_finite() {
+        let s = p.state;
+        for (k, ((u, v), a)) in s.u.iter().zip(&s.v).zip(&s.a).enumerate() {
+            if !u.is_finite() || !v.is_finite() || !a.is_finite() {
                 return Some((p.domain.global[k / n], p.name));
             }
         }

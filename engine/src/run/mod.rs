@@ -13,7 +13,9 @@ mod recorder;
 mod snapshots;
 pub mod summary;
 
-pub use summary::{cpu_time, Energies, History, LevelSummary, MonitorStats, Status, Summary};
+pub use summary::{
+    cpu_time, Energies, History, LevelSummary, MonitorStats, Status, Summary, LEDGER_COLUMNS,
+};
 
 use crate::exec::Exec;
 use crate::integrator::{IntegratorSpec, Stepper};
@@ -343,11 +345,13 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         let tt = Totals::of(&stepper.parts());
         let (err, why) = health.check(step, t, &stepper.parts(), &tt);
         stopped = why;
+        // A state with a NaN is not recorded: the outputs end at the last finite state.
+        let finite = !matches!(stopped, Some((Status::Nan, _)));
         let last = step == n_steps || stopped.is_some();
-        if step.is_multiple_of(every) || last {
+        if finite && (step.is_multiple_of(every) || last) {
             io(rec.record(step, t, &*stepper, &tt, err), &mut stopped);
         }
-        if let Some(s) = snaps.as_mut().filter(|s| s.due(step, last)) {
+        if let Some(s) = snaps.as_mut().filter(|s| finite && s.due(step, last)) {
             io(
                 s.write(model, &stepper.parts(), t, &mut summary.files),
                 &mut stopped,

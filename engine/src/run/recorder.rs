@@ -8,19 +8,7 @@ use crate::integrator::{Part, Stepper};
 use crate::output::CsvWriter;
 use crate::scenario::{MonitorKind, ResolvedMonitor};
 
-/// The ledger columns every history starts with.
-pub(crate) const ENERGY_COLUMNS: [&str; 10] = [
-    "time",
-    "step",
-    "kinetic",
-    "internal_work",
-    "stored",
-    "dissipated",
-    "external_work",
-    "damping_work",
-    "interface_work",
-    "energy_error",
-];
+use super::summary::LEDGER_COLUMNS as ENERGY_COLUMNS;
 
 /// Where a monitor reads its values: (part, flat DOF index) pairs.
 struct MonitorTap {

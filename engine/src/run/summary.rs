@@ -5,6 +5,21 @@ use crate::plan;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
+/// The columns every history starts with: time [s], step, then the energy ledger [J] and the
+/// balance error [-]. Monitor names may not take them.
+pub const LEDGER_COLUMNS: [&str; 10] = [
+    "time",
+    "step",
+    "kinetic",
+    "internal_work",
+    "stored",
+    "dissipated",
+    "external_work",
+    "damping_work",
+    "interface_work",
+    "energy_error",
+];
+
 /// How a run ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
