@@ -96,12 +96,34 @@ pub enum SetError {
         /// Number of particles of the mesh.
         particles: usize,
     },
+    /// A coordinate or size that is NaN or infinite.
+    #[error("{shape} {field} must be finite, got {value}")]
+    NotFinite {
+        /// The shape ("Box", "Plane", ...).
+        shape: &'static str,
+        /// The field ("min", "radius", ...).
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+    },
     /// `Set("name")` used where particles are selected (it only names a material region).
     #[error("Set(\"{name}\") can only be used as a material region")]
     SetOutsideRegion {
         /// The set named.
         name: String,
     },
+}
+
+/// The unit vector along `v` (finite, non-zero), also when |v|² overflows or underflows: the
+/// vector is first scaled by its largest component.
+fn unit(v: DVec3) -> DVec3 {
+    let l = v.length();
+    if l.is_finite() && l > 1e-150 {
+        v.normalize()
+    } else {
+        let s = v / v.abs().max_element();
+        s / s.length()
+    }
 }
 
 fn default_tol() -> f64 {
@@ -118,7 +140,7 @@ impl Selector {
                 x.cmpge(a).all() && x.cmple(b).all()
             }
             Selector::Plane { point, normal, tol } => {
-                let n = DVec3::from(*normal).normalize();
+                let n = unit(DVec3::from(*normal));
                 (x - DVec3::from(*point)).dot(n).abs() <= *tol
             }
             Selector::Sphere { centre, radius } => (x - DVec3::from(*centre)).length() <= *radius,
@@ -128,7 +150,7 @@ impl Selector {
                 radius,
                 length,
             } => {
-                let a = DVec3::from(*axis).normalize();
+                let a = unit(DVec3::from(*axis));
                 let d = x - DVec3::from(*base);
                 let s = d.dot(a);
                 s >= 0.0 && s <= *length && (d - a * s).length() <= *radius
@@ -137,8 +159,9 @@ impl Selector {
         }
     }
 
-    /// Check the parameters.
+    /// Check the parameters: every number finite, sizes positive, directions non-zero.
     pub fn validate(&self) -> Result<(), SetError> {
+        self.check_finite()?;
         match self {
             Selector::Box { min, max } if (0..3).any(|k| min[k] > max[k]) => {
                 return Err(SetError::BoxInverted {
@@ -147,7 +170,7 @@ impl Selector {
                 });
             }
             Selector::Plane { normal, tol, .. } => {
-                if DVec3::from(*normal).length() == 0.0 {
+                if normal.iter().all(|&c| c == 0.0) {
                     return Err(SetError::PlaneNormalZero);
                 }
                 if *tol < 0.0 {
@@ -163,7 +186,7 @@ impl Selector {
                 length,
                 ..
             } => {
-                if DVec3::from(*axis).length() == 0.0 {
+                if axis.iter().all(|&c| c == 0.0) {
                     return Err(SetError::CylinderAxisZero);
                 }
                 if *radius <= 0.0 || *length <= 0.0 {
@@ -171,6 +194,44 @@ impl Selector {
                 }
             }
             _ => {}
+        }
+        Ok(())
+    }
+
+    /// Every coordinate and size is a finite number.
+    fn check_finite(&self) -> Result<(), SetError> {
+        let fields: Vec<(&'static str, &'static str, &[f64])> = match self {
+            Selector::Box { min, max } => vec![("Box", "min", min), ("Box", "max", max)],
+            Selector::Plane { point, normal, tol } => vec![
+                ("Plane", "point", point),
+                ("Plane", "normal", normal),
+                ("Plane", "tol", std::slice::from_ref(tol)),
+            ],
+            Selector::Sphere { centre, radius } => vec![
+                ("Sphere", "centre", centre),
+                ("Sphere", "radius", std::slice::from_ref(radius)),
+            ],
+            Selector::Cylinder {
+                base,
+                axis,
+                radius,
+                length,
+            } => vec![
+                ("Cylinder", "base", base),
+                ("Cylinder", "axis", axis),
+                ("Cylinder", "radius", std::slice::from_ref(radius)),
+                ("Cylinder", "length", std::slice::from_ref(length)),
+            ],
+            _ => Vec::new(),
+        };
+        for (shape, field, values) in fields {
+            if let Some(&value) = values.iter().find(|v| !v.is_finite()) {
+                return Err(SetError::NotFinite {
+                    shape,
+                    field,
+                    value,
+                });
+            }
         }
         Ok(())
     }
@@ -201,6 +262,34 @@ impl Selector {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn huge_and_tiny_directions_select_the_same_plane_as_unit_ones() {
+        let pts: Vec<DVec3> = (0..5)
+            .flat_map(|i| (0..5).map(move |j| DVec3::new(i as f64 - 2.0, j as f64 - 2.0, 0.0)))
+            .collect();
+        let plane = |n: [f64; 3]| Selector::Plane {
+            point: [0.0; 3],
+            normal: n,
+            tol: 1e-9,
+        };
+        // The plane x + y = 0: five of the 25 points.
+        let unit = plane([1.0, 1.0, 0.0]).select(&pts).unwrap();
+        assert_eq!(unit.len(), 5);
+        for n in [[1e200, 1e200, 0.0], [1e-200, 1e-200, 0.0]] {
+            plane(n).validate().unwrap();
+            assert_eq!(plane(n).select(&pts).unwrap(), unit, "normal {n:?}");
+        }
+        let e = Selector::Sphere {
+            centre: [0.0; 3],
+            radius: f64::NAN,
+        }
+        .validate()
+        .unwrap_err();
+        assert_eq!(e.to_string(), "Sphere radius must be finite, got NaN");
+        let e = plane([f64::INFINITY, 0.0, 0.0]).validate().unwrap_err();
+        assert_eq!(e.to_string(), "Plane normal must be finite, got inf");
+    }
 
     #[test]
     fn selector_errors_are_typed_with_their_messages() {
