@@ -37,6 +37,18 @@ pub enum ModelError {
         /// The set named.
         name: String,
     },
+    /// An `Ids` material region names a particle the mesh does not have.
+    #[error(
+        "material region Ids: particle id {id} is out of range: the mesh has {particles} particles"
+    )]
+    RegionIdOutOfRange {
+        /// Position of the material in the assignment.
+        material: usize,
+        /// The id given.
+        id: u32,
+        /// Particles of the mesh.
+        particles: usize,
+    },
     /// A facet lies in none of the material regions.
     #[error("facet {facet} (centroid {centroid:?}) lies in no material region")]
     FacetWithoutMaterial {
@@ -68,6 +80,17 @@ pub fn model(
     let np = mesh.particles.len();
     let nf = mesh.facets.len();
     let x = &mesh.particles.position;
+    for (material, a) in assign.iter().enumerate() {
+        if let Selector::Ids(ids) = &a.region {
+            if let Some(&id) = ids.iter().find(|&&p| p as usize >= np) {
+                return Err(ModelError::RegionIdOutOfRange {
+                    material,
+                    id,
+                    particles: np,
+                });
+            }
+        }
+    }
     // Set membership for Set(...) regions.
     let mut member: Vec<Option<Vec<bool>>> = Vec::with_capacity(assign.len());
     for a in assign {

@@ -993,12 +993,16 @@ impl Compiler<'_> {
                 region: m.region,
             })
             .collect();
-        build::model(mesh, &assign, sets).map_err(|e| {
-            let (at, kind) = match e {
-                ModelError::Mesh(_) | ModelError::ZeroVolumeTet { .. } => (Field("mesh"), K::Mesh),
-                _ => (Field("materials"), K::Material),
-            };
-            err(&[at], kind, e.to_string())
+        build::model(mesh, &assign, sets).map_err(|e| match e {
+            ModelError::Mesh(_) | ModelError::ZeroVolumeTet { .. } => {
+                err(&[Field("mesh")], K::Mesh, e.to_string())
+            }
+            ModelError::RegionIdOutOfRange { material, .. } => err(
+                &[Field("materials"), Step::Index(material), Field("region")],
+                K::Material,
+                e.to_string(),
+            ),
+            _ => err(&[Field("materials")], K::Material, e.to_string()),
         })
     }
 
