@@ -300,13 +300,10 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         summary.message = why;
         return summary;
     }
+    let n_steps = prep.n_steps();
     let scene = prep.scene.clone();
     let model = &scene.model;
     let mut stepper = prep.stepper;
-    let n_steps = {
-        let macro_dt = stepper.macro_step();
-        ((scene.file.duration.0 / macro_dt) - 1e-9).ceil().max(1.0) as u64
-    };
     let every = scene
         .file
         .output

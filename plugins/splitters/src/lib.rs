@@ -117,39 +117,7 @@ impl Region {
 impl SubdomainSplitter for Region {
     fn split(&self, model: &Model, _ctx: &SplitContext) -> Result<SplitPlan, String> {
         let np = model.n_particles();
-        let member: Option<Vec<bool>> = match &self.shape {
-            Selector::Ids(ids) => {
-                let mut m = vec![false; np];
-                for &p in ids {
-                    let slot = m.get_mut(p as usize).ok_or_else(|| {
-                        format!(
-                            "shape: particle id {p} is out of range: the mesh has {np} particles"
-                        )
-                    })?;
-                    *slot = true;
-                }
-                Some(m)
-            }
-            Selector::Set(name) => {
-                let ids = model.sets.get(name).ok_or_else(|| {
-                    let names: Vec<&str> = model.sets.keys().map(String::as_str).collect();
-                    format!(
-                        "shape: unknown set '{name}', expected one of: {}",
-                        if names.is_empty() {
-                            "(no sets defined)".into()
-                        } else {
-                            names.join(", ")
-                        }
-                    )
-                })?;
-                let mut m = vec![false; np];
-                for &p in ids {
-                    m[p as usize] = true;
-                }
-                Some(m)
-            }
-            _ => None,
-        };
+        let member = member_mask(&self.shape, model, np).map_err(|e| format!("shape: {e}"))?;
         let f = &model.facets;
         let in_s: Vec<bool> = (0..f.len())
             .map(|k| {
@@ -211,12 +179,7 @@ impl ByStableStep {
             .iter()
             .map(|&q| steps[q as usize])
             .fold(f64::INFINITY, f64::min);
-        let dt_l = l
-            .particles
-            .iter()
-            .filter(|&&q| l.interface.binary_search(&q).is_err())
-            .map(|&q| steps[q as usize])
-            .fold(f64::INFINITY, f64::min);
+        let dt_l = bulk_step(l, &steps);
         plan.stable_steps = vec![dt_s, dt_l];
         Ok((plan, dt_s, dt_l))
     }
@@ -388,18 +351,20 @@ impl SubdomainSplitter for Zones {
         };
         let levels = validate(model, &plan)?;
         let steps = stability::local_steps(&Domain::whole(model));
-        plan.stable_steps = levels
-            .iter()
-            .map(|l| {
-                l.particles
-                    .iter()
-                    .filter(|&&q| l.interface.binary_search(&q).is_err())
-                    .map(|&q| steps[q as usize])
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .collect();
+        plan.stable_steps = levels.iter().map(|l| bulk_step(l, &steps)).collect();
         Ok(plan)
     }
+}
+
+/// The smallest local stable step `steps` [s] of a level's particles off its interface
+/// (infinite when there are none).
+fn bulk_step(level: &Level, steps: &[f64]) -> f64 {
+    level
+        .particles
+        .iter()
+        .filter(|&&q| level.interface.binary_search(&q).is_err())
+        .map(|&q| steps[q as usize])
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// For `Ids` and `Set` selectors (which select particles, not points), the particles they
