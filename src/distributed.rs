@@ -78,18 +78,61 @@ pub fn run(args: &RunArgs, reg: &Registry, exec: &Exec) -> Option<Result<(), Fai
         )));
     }
     let rank = world.rank() as usize;
-    let r = distributed(args, reg, exec, &world, rank, size);
-    if let Err(f) = &r {
-        if rank != 0 {
-            // Rank 0 prints the error; the others exit with its code, silently.
-            return Some(Err(Failure {
-                error: None,
-                code: f.code,
-            }));
+    let ready = setup(args, reg, exec, &world, rank, size);
+    // Agree that every rank is ready before any enters the time loop's collectives: a failure
+    // on some ranks only (a file one of them cannot read) must not leave the others waiting in
+    // an exchange.
+    let mut failed = vec![0u8; size];
+    world.all_gather_into(&u8::from(ready.is_err()), &mut failed[..]);
+    let r = match ready {
+        Err(f) => Err(f),
+        Ok(_) if failed.contains(&1) => Err(Failure {
+            error: None,
+            code: 1,
+        }),
+        Ok(ready) => distributed(args, exec, &world, rank, ready),
+    };
+    Some(report(&world, rank, size, r, universe))
+}
+
+/// End a distributed run on every rank: the first rank with an error message prints it (rank 0
+/// for a failure every rank shares: a refused option, a bad scene), and then every rank waits
+/// for the others before it returns — `mpirun`
+/// ends the job at the first rank that exits with a non-zero code, which must not cut a report
+/// short. The caller prints nothing more (`error: None`).
+fn report(
+    world: &SimpleCommunicator,
+    rank: usize,
+    size: usize,
+    r: Result<(), Failure>,
+    universe: mpi::environment::Universe,
+) -> Result<(), Failure> {
+    let mut speaks = vec![0u8; size];
+    let has_message = matches!(&r, Err(Failure { error: Some(_), .. }));
+    world.all_gather_into(&u8::from(has_message), &mut speaks[..]);
+    if let Err(Failure { error: Some(e), .. }) = &r {
+        // The first rank with a message speaks for all: rank 0 for every shared failure.
+        if speaks[..rank].iter().all(|&s| s == 0) {
+            let who = if rank == 0 {
+                String::new()
+            } else {
+                format!("rank {rank}: ")
+            };
+            match e.downcast_ref::<Verbatim>() {
+                Some(Verbatim(text)) => eprint!("{who}{text}"),
+                None => eprintln!("error: {who}{e:#}"),
+            }
         }
     }
+    world.barrier();
     drop(universe);
-    Some(r)
+    match r {
+        Ok(()) => Ok(()),
+        Err(f) => Err(Failure {
+            error: None,
+            code: f.code,
+        }),
+    }
 }
 
 /// Why a distributed run refuses a scene or an option (the same on every rank).
@@ -108,16 +151,45 @@ fn refusal(args: &RunArgs, snapshots: usize, checkpoint_every: u64, size: usize)
     ))
 }
 
-fn distributed(
+/// A failure's text printed as it is (a single process's summary text of a scene it cannot
+/// run), not as `error: …`.
+#[derive(Debug)]
+struct Verbatim(String);
+
+impl std::fmt::Display for Verbatim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// A scene prepared on one rank, its domains' exchanges set.
+struct Ready {
+    prep: crate::Prepared,
+    exchanges: Vec<Arc<MpiExchange>>,
+}
+
+/// Load, check and partition the scene on this rank (every rank alike) and set the exchanges.
+fn setup(
     args: &RunArgs,
     reg: &Registry,
     exec: &Exec,
     world: &SimpleCommunicator,
     rank: usize,
     size: usize,
-) -> Result<(), Failure> {
+) -> Result<Ready, Failure> {
     let signal = run::signals::install().map_err(|e| Failure::new(e, 2))?;
-    let prep = crate::prepare(&args.scene, reg, exec).map_err(|(_, m)| Failure::new(m, 1))?;
+    let prep = match crate::prepare(&args.scene, reg, exec) {
+        Ok(p) => p,
+        Err((status, m)) => {
+            // What a single process says and writes for a scene it cannot run.
+            let s = ldpm_engine::run::Summary::failed(&args.scene.display().to_string(), status, m);
+            if let Some(path) = args.summary.as_ref().filter(|_| rank == 0) {
+                let text = serde_json::to_string_pretty(&s).expect("summary serialises");
+                let _ = ldpm_engine::output::write_atomic(path, text.as_bytes());
+            }
+            return Err(Failure::new(Verbatim(summary_text(&s)), 1));
+        }
+    };
     let out = &prep.scene.file.output;
     if let Some(why) = refusal(args, out.snapshots, out.checkpoint_every, size) {
         return Err(Failure::new(why, 1));
@@ -156,6 +228,18 @@ fn distributed(
             }
         }
     }
+    Ok(Ready { prep, exchanges })
+}
+
+/// Run the prepared scene (a collective: every rank runs the same time loop).
+fn distributed(
+    args: &RunArgs,
+    exec: &Exec,
+    world: &SimpleCommunicator,
+    rank: usize,
+    ready: Ready,
+) -> Result<(), Failure> {
+    let Ready { prep, exchanges } = ready;
     let opts = RunOptions {
         out_dir: args.out.clone(),
         progress: rank == 0,
@@ -203,9 +287,9 @@ fn distributed(
     if let Some(path) = &args.summary {
         let text = serde_json::to_string_pretty(&s).expect("summary serialises");
         if let Err(e) = ldpm_engine::output::write_atomic(path, text.as_bytes()) {
+            // The other ranks wait for this one in `report`.
             eprint!("{}", summary_text(&s));
-            eprintln!("error: summary not written: {e}");
-            world.abort(1);
+            return Err(Failure::new(format!("summary not written: {e}"), 1));
         }
     }
     if code != 0 {

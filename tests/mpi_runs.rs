@@ -9,7 +9,7 @@
 //!   the history kept and ending at that step); a SIGKILL of one rank ends the job (mpirun's
 //!   message) and the history rows written so far are kept.
 //! * A scene asking for what a distributed run does not write yet (snapshots) is refused on
-//!   every rank with one message.
+//!   every rank with one message; so is a bad scene (the single-process message, once).
 #![cfg(feature = "mpi")]
 
 use std::path::{Path, PathBuf};
@@ -291,4 +291,41 @@ fn snapshots_are_refused_on_every_rank_with_one_message() {
     let msg = "error: a distributed run (2 ranks) does not support output.snapshots > 0 \
                (parallel VTU is not built yet; set snapshots: 0); run it on one rank for that";
     assert_eq!(stderr.matches(msg).count(), 1, "{stderr}");
+}
+
+/// A scene error (here a field the scene format does not know) is the same on every rank: the
+/// job prints the single-process text once (`status: Error — file:line:col: …`) and exits with
+/// its code, on 2 and 3 ranks alike
+/// (rank 0 prints before any rank exits, so `mpirun` cannot cut it short).
+#[test]
+fn a_bad_scene_gives_the_single_process_message_once() {
+    let dir = scratch("bad-scene");
+    let text = std::fs::read_to_string(data("prism-crack-cd.ron"))
+        .unwrap()
+        .replace("history_every: 10", "history_every: 10, snapshot_evry: 2");
+    let p = dir.join("bad.ron");
+    std::fs::write(&p, text).unwrap();
+    let args = ["run", p.to_str().unwrap(), "--out"];
+    let o = Command::new(LDPM)
+        .args(args)
+        .arg(dir.join("single"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", self::text(&o));
+    let single = String::from_utf8_lossy(&o.stderr).into_owned();
+    let msg = single
+        .lines()
+        .find(|l| l.starts_with("status: Error"))
+        .unwrap();
+    assert!(msg.contains("no field `snapshot_evry`"), "{single}");
+    for np in [2, 3] {
+        let out = dir.join(format!("np{np}"));
+        let mut a = args.to_vec();
+        a.push(out.to_str().unwrap());
+        let o = mpirun(np, &a).output().unwrap();
+        assert_eq!(o.status.code(), Some(1), "np {np}: {}", self::text(&o));
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(stderr.matches(msg).count(), 1, "np {np}: {stderr}");
+        assert_eq!(stderr.matches("status: ").count(), 1, "np {np}: {stderr}");
+    }
 }
