@@ -20,7 +20,7 @@
 
 use crate::cli::Failure;
 use crate::summary_text;
-use ldpm_engine::dist::{partition, ChunkExchange, LevelView};
+use ldpm_engine::dist::{partition, ChunkExchange, ForcePlan, LevelView};
 use ldpm_engine::exec::Exec;
 use ldpm_engine::registry::Registry;
 use ldpm_engine::run::{self, RunOptions, Status};
@@ -28,7 +28,6 @@ use mpi::datatype::PartitionMut;
 use mpi::topology::{Communicator, SimpleCommunicator};
 use mpi::traits::*;
 use mpi::Count;
-use std::ops::Range;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicI32, Ordering};
 use std::sync::{Arc, Mutex};
@@ -342,10 +341,8 @@ struct MpiExchange {
     owned: Vec<bool>,
     /// Per rank: its chunks, ascending.
     chunks: Vec<Vec<usize>>,
-    /// Per chunk: its slot forces in the assembly's buffer.
-    spans: Vec<Range<usize>>,
-    /// Per rank: slot-force values of its chunks.
-    force_len: Vec<usize>,
+    /// The force values each rank sends (boundary slots and interior particles' sums).
+    plan: ForcePlan,
     /// This rank's signal flag.
     signal: &'static AtomicI32,
     inner: Mutex<Inner>,
@@ -360,24 +357,16 @@ impl MpiExchange {
         owners: &[u32],
         signal: &'static AtomicI32,
     ) -> Self {
-        let ndof = domain.ndof;
-        let spans: Vec<Range<usize>> = (0..owners.len())
-            .map(|c| domain.assembly.chunk_force_span(c, ndof))
-            .collect();
+        let plan = ForcePlan::new(&domain.assembly, owners, size, domain.ndof);
         let mut chunks = vec![Vec::new(); size];
         for (c, &o) in owners.iter().enumerate() {
             chunks[o as usize].push(c);
         }
-        let force_len: Vec<usize> = chunks
-            .iter()
-            .map(|cs| cs.iter().map(|&c| spans[c].len()).sum())
-            .collect();
-        let total = force_len.iter().sum::<usize>() + owners.len() + size;
+        let total = (0..size).map(|r| plan.len(r)).sum::<usize>() + owners.len() + size;
         MpiExchange {
             rank,
             owned: owners.iter().map(|&o| o as usize == rank).collect(),
-            spans,
-            force_len,
+            plan,
             signal,
             inner: Mutex::new(Inner {
                 comm: world.duplicate(),
@@ -412,9 +401,7 @@ impl ChunkExchange for MpiExchange {
         send.clear();
         let mine = &self.chunks[self.rank];
         if let Some(sf) = &slot_forces {
-            for &c in mine {
-                send.extend_from_slice(&sf[self.spans[c].clone()]);
-            }
+            self.plan.pack(self.rank, sf, send);
         }
         if with_energy {
             send.extend(mine.iter().map(|&c| energy[c]));
@@ -422,7 +409,7 @@ impl ChunkExchange for MpiExchange {
         send.push(f64::from(self.signal.load(Ordering::SeqCst)));
         let mut at = 0;
         for (r, cs) in self.chunks.iter().enumerate() {
-            let n = if forces { self.force_len[r] } else { 0 }
+            let n = if forces { self.plan.len(r) } else { 0 }
                 + if with_energy { cs.len() } else { 0 }
                 + 1;
             counts[r] = n as Count;
@@ -439,12 +426,9 @@ impl ChunkExchange for MpiExchange {
             let mut pos = displs[r] as usize;
             if r != self.rank {
                 if let Some(sf) = slot_forces.as_deref_mut() {
-                    for &c in cs {
-                        let span = self.spans[c].clone();
-                        let n = span.len();
-                        sf[span].copy_from_slice(&recv[pos..pos + n]);
-                        pos += n;
-                    }
+                    let n = self.plan.len(r);
+                    self.plan.unpack(r, &recv[pos..pos + n], sf);
+                    pos += n;
                 }
                 if with_energy {
                     for &c in cs {

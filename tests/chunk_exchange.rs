@@ -3,11 +3,13 @@
 //! "Rank 1" evaluates the odd chunks and records its slot forces and energy partials; "rank 0"
 //! evaluates the even chunks and completes the odd ones from that record. Rank 0's internal
 //! forces and stored energy are then the bits of a domain that evaluated everything, and the
-//! chunks it does not own were really skipped (their tractions stay untouched).
+//! chunks it does not own were really skipped (their tractions stay untouched). With the
+//! partition of a distributed run, the reduced exchange of `ForcePlan` (boundary slots and
+//! interior particles' finished sums) gives every rank the one-domain forces bit for bit.
 
 mod common;
 
-use ldpm_engine::dist::ChunkExchange;
+use ldpm_engine::dist::{ChunkExchange, ForcePlan};
 use ldpm_engine::model::Domain;
 use std::sync::{Arc, Mutex};
 
@@ -94,20 +96,8 @@ fn two_fake_ranks_give_the_forces_and_energy_of_one_domain_bit_for_bit() {
         rank0.set_exchange(fake(0)).is_err(),
         "an exchange is set once"
     );
-    // A displacement field that cracks some facets: a stretch along x with a twist.
-    let n = reference.n_dofs();
-    let u: Vec<f64> = (0..n)
-        .map(|d| {
-            let p = d / 6;
-            let x = reference.x0[p];
-            match d % 6 {
-                0 => 4e-4 * x.x + 1e-5 * (x.y * 97.0).sin(),
-                1 => 1e-5 * (x.z * 53.0).cos(),
-                5 => 1e-3 * x.x,
-                _ => 0.0,
-            }
-        })
-        .collect();
+    let u = cracking_field(&reference);
+    let n = u.len();
     let (mut fr, mut f0v, mut f1v) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     for d in [&reference, &rank0, &rank1] {
         d.want_stored_energy(true);
@@ -147,4 +137,104 @@ fn two_fake_ranks_give_the_forces_and_energy_of_one_domain_bit_for_bit() {
     );
     assert_eq!(*f0.calls.lock().unwrap(), 2);
     assert_eq!(*f1.calls.lock().unwrap(), 2);
+}
+
+/// A displacement field that cracks some facets: a stretch along x with a twist.
+fn cracking_field(d: &Domain) -> Vec<f64> {
+    (0..d.n_dofs())
+        .map(|k| {
+            let x = d.x0[k / 6];
+            match k % 6 {
+                0 => 4e-4 * x.x + 1e-5 * (x.y * 97.0).sin(),
+                1 => 1e-5 * (x.z * 53.0).cos(),
+                5 => 1e-3 * x.x,
+                _ => 0.0,
+            }
+        })
+        .collect()
+}
+
+/// A fake rank of a real partition that exchanges what [`ForcePlan`] says: it posts its own
+/// packed values to the board, and completes the other ranks' from theirs.
+struct PlanRank {
+    rank: usize,
+    owners: Vec<u32>,
+    plan: Arc<ForcePlan>,
+    board: Arc<Mutex<Vec<Vec<f64>>>>,
+}
+
+impl ChunkExchange for PlanRank {
+    fn owns(&self, chunk: usize) -> bool {
+        self.owners[chunk] as usize == self.rank
+    }
+    fn exchange(&self, slot_forces: Option<&mut [f64]>, _energy: &mut [f64], _with_energy: bool) {
+        let Some(sf) = slot_forces else { return };
+        let mut board = self.board.lock().unwrap();
+        let mut mine = Vec::new();
+        self.plan.pack(self.rank, sf, &mut mine);
+        assert_eq!(mine.len(), self.plan.len(self.rank));
+        board[self.rank] = mine;
+        for (r, data) in board.iter().enumerate() {
+            if r != self.rank && data.len() == self.plan.len(r) {
+                self.plan.unpack(r, data, sf);
+            }
+        }
+    }
+}
+
+/// With the partition a distributed run uses (2, 3 and 5 ranks), every rank that receives the
+/// others' boundary slots and interior particles' finished sums ([`ForcePlan`]) gets the
+/// one-domain forces bit for bit; the ranks send between one force per particle and all their
+/// slots.
+#[test]
+fn boundary_slots_and_interior_sums_give_the_one_domain_forces_bit_for_bit() {
+    let scene = common::scene(SCENE);
+    let model = &scene.model;
+    let mut reference = Domain::whole(model);
+    let u = cracking_field(&reference);
+    let mut fr = vec![0.0; u.len()];
+    reference.internal_forces(&u, 1e-7, &mut fr);
+    assert!(fr.iter().any(|&f| f != 0.0));
+    let bits = |f: &[f64]| f.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+    let slot_values = reference.assembly.n_slots() * reference.ndof;
+    for ranks in [2usize, 3, 5] {
+        let level = ldpm_engine::dist::LevelView::of(&reference, 1);
+        let d = ldpm_engine::dist::partition(&[level], model.x0.len(), ranks);
+        let owners = d.chunk_owner[0].clone();
+        let plan = Arc::new(ForcePlan::new(&reference.assembly, &owners, ranks, 6));
+        let sent: usize = (0..ranks).map(|r| plan.len(r)).sum();
+        // Each particle's force reaches the others once (a sum) or as its ≥ 2 split slots.
+        let np = model.x0.len();
+        assert!(
+            6 * np <= sent && sent < slot_values,
+            "{ranks} ranks send {sent} values: {np} particles, {slot_values} slot values"
+        );
+        let interior: usize = (0..ranks).map(|r| plan.interior(r)).sum();
+        assert!(interior > 0 && interior < model.x0.len());
+        // Each rank in turn is the last to exchange (so it sees everyone's values).
+        for last in 0..ranks {
+            let board = Arc::new(Mutex::new(vec![Vec::new(); ranks]));
+            let mut forces = vec![0.0; u.len()];
+            for r in (0..ranks).filter(|&r| r != last).chain([last]) {
+                let mut dom = Domain::whole(model);
+                let x = PlanRank {
+                    rank: r,
+                    owners: owners.clone(),
+                    plan: plan.clone(),
+                    board: board.clone(),
+                };
+                assert!(dom.set_exchange(Arc::new(x)).is_ok());
+                dom.internal_forces(&u, 1e-7, &mut forces);
+            }
+            let differ = bits(&fr)
+                .iter()
+                .zip(bits(&forces))
+                .filter(|(a, b)| **a != *b)
+                .count();
+            assert_eq!(
+                differ, 0,
+                "{ranks} ranks: rank {last}'s forces differ from the one-domain bits"
+            );
+        }
+    }
 }

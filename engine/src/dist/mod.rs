@@ -30,7 +30,10 @@ use crate::model::{Assembly, Domain};
 use glam::DVec3;
 use std::ops::Range;
 
+pub mod forces;
 pub mod quality;
+
+pub use forces::ForcePlan;
 
 /// A distributed run's exchange of chunk results, set on each rank's domains
 /// ([`Domain::set_exchange`]). Every rank holds the whole model and state; a force evaluation

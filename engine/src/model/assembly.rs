@@ -467,15 +467,27 @@ fn sum_slots<const N: usize>(
 ) {
     for (q, out) in block.chunks_exact_mut(N).enumerate() {
         let p = p0 + q;
-        let mut acc = [0.0; N];
-        for &s in &entries[offsets[p] as usize..offsets[p + 1] as usize] {
-            let v = &sf[s as usize * N..s as usize * N + N];
-            for k in 0..N {
-                acc[k] += v[k];
-            }
-        }
-        out.copy_from_slice(&acc);
+        out.copy_from_slice(&slot_sum::<N>(
+            &entries[offsets[p] as usize..offsets[p + 1] as usize],
+            sf,
+        ));
     }
+}
+
+/// The sum of the slots `entries` of `sf` (`N` values each), in the order of `entries`,
+/// starting from +0: one particle's internal force. The one definition of that sum, shared by
+/// [`Assembly::sum_forces`] and a distributed run's finished sums
+/// ([`crate::dist::ForcePlan`]).
+#[inline]
+pub(crate) fn slot_sum<const N: usize>(entries: &[u32], sf: &[f64]) -> [f64; N] {
+    let mut acc = [0.0; N];
+    for &s in entries {
+        let v = &sf[s as usize * N..s as usize * N + N];
+        for k in 0..N {
+            acc[k] += v[k];
+        }
+    }
+    acc
 }
 
 /// The cube in which a domain's facet centroids are quantised for their Morton keys: the
