@@ -156,35 +156,57 @@ pub fn partition(levels: &[LevelView<'_>], n_particles: usize, ranks: usize) -> 
     let mut owner_of_unit = vec![0u32; units.len()];
     quality::bisect_weights(&weights, 0, ranks, &mut owner_of_unit);
     let mut chunk_owner: Vec<Vec<u32>> = chunk_facets.iter().map(|c| vec![0; c.len()]).collect();
-    let mut work = vec![0u64; ranks];
     for (u, &o) in units.iter().zip(&owner_of_unit) {
         chunk_owner[u.level as usize][u.chunk as usize] = o;
-        work[o as usize] += u.weight;
     }
-    let mut particle_owner = vec![u32::MAX; n_particles];
-    for ((l, cf), owners) in levels.iter().zip(&chunk_facets).zip(&chunk_owner) {
-        for (r, &o) in cf.iter().zip(owners) {
-            for k in r.clone() {
-                for p in [l.facets.i[k], l.facets.j[k]] {
-                    let g = &mut particle_owner[l.global[p as usize] as usize];
-                    if *g == u32::MAX {
-                        *g = o;
+    Decomposition::from_chunk_owners(levels, n_particles, ranks, chunk_owner)
+}
+
+impl Decomposition {
+    /// The decomposition that gives the chunks of `levels` (finest first) the owners
+    /// `chunk_owner` (per level, per chunk, a rank below `ranks`: from [`partition`] or from
+    /// any other partitioner of whole chunks, which keeps the one-process bits), with every
+    /// one of the model's `n_particles` particles owned by the rank of the first chunk that
+    /// touches it (finest level first, then chunk order; rank 0 for a particle no facet
+    /// touches) and every rank's work counted.
+    pub fn from_chunk_owners(
+        levels: &[LevelView<'_>],
+        n_particles: usize,
+        ranks: usize,
+        chunk_owner: Vec<Vec<u32>>,
+    ) -> Self {
+        let chunk_facets: Vec<Vec<Range<usize>>> =
+            levels.iter().map(|l| l.chunk_facets()).collect();
+        assert_eq!(chunk_owner.len(), levels.len(), "owners for every level");
+        let mut work = vec![0u64; ranks];
+        let mut particle_owner = vec![u32::MAX; n_particles];
+        for ((l, cf), owners) in levels.iter().zip(&chunk_facets).zip(&chunk_owner) {
+            assert_eq!(owners.len(), cf.len(), "an owner for every chunk");
+            for (r, &o) in cf.iter().zip(owners) {
+                assert!((o as usize) < ranks, "owner {o} of {ranks} ranks");
+                work[o as usize] += r.len() as u64 * u64::from(l.evaluations.max(1));
+                for k in r.clone() {
+                    for p in [l.facets.i[k], l.facets.j[k]] {
+                        let g = &mut particle_owner[l.global[p as usize] as usize];
+                        if *g == u32::MAX {
+                            *g = o;
+                        }
                     }
                 }
             }
         }
-    }
-    for g in &mut particle_owner {
-        if *g == u32::MAX {
-            *g = 0;
+        for g in &mut particle_owner {
+            if *g == u32::MAX {
+                *g = 0;
+            }
         }
-    }
-    Decomposition {
-        ranks,
-        chunk_owner,
-        chunk_facets,
-        particle_owner,
-        work,
+        Decomposition {
+            ranks,
+            chunk_owner,
+            chunk_facets,
+            particle_owner,
+            work,
+        }
     }
 }
 
