@@ -210,14 +210,6 @@ fn setup(
                 100.0 * d.imbalance()
             );
         }
-        if size > 1 && parts.iter().any(|p| p.domain.has_volumetric_stress()) {
-            return Err(Failure::new(
-                "a distributed run cannot take a law with a volumetric stress (Polymer) yet: \
-                 its tet forces need every facet's t_V, which the ranks do not exchange; run it \
-                 on one rank",
-                1,
-            ));
-        }
         for (p, owners) in parts.iter().zip(&d.chunk_owner) {
             let x = Arc::new(MpiExchange::new(
                 world, rank, size, p.domain, owners, signal,
@@ -346,6 +338,11 @@ struct MpiExchange {
     spans: Vec<Range<usize>>,
     /// Per rank: slot-force values of its chunks.
     force_len: Vec<usize>,
+    /// Per chunk: its facets' A ℓ t_V in the domain's buffer (empty without a volumetric
+    /// stress: [`ldpm_engine::model::Domain::chunk_tv_spans`]).
+    tv_spans: Vec<Range<usize>>,
+    /// Per rank: A ℓ t_V values of its chunks (sent with the slot forces).
+    tv_len: Vec<usize>,
     /// This rank's signal flag.
     signal: &'static AtomicI32,
     inner: Mutex<Inner>,
@@ -368,16 +365,24 @@ impl MpiExchange {
         for (c, &o) in owners.iter().enumerate() {
             chunks[o as usize].push(c);
         }
-        let force_len: Vec<usize> = chunks
-            .iter()
-            .map(|cs| cs.iter().map(|&c| spans[c].len()).sum())
-            .collect();
-        let total = force_len.iter().sum::<usize>() + owners.len() + size;
+        let tv_spans = domain.chunk_tv_spans();
+        let len_of = |s: &[Range<usize>]| -> Vec<usize> {
+            chunks
+                .iter()
+                .map(|cs| cs.iter().map(|&c| s[c].len()).sum())
+                .collect()
+        };
+        let force_len = len_of(&spans);
+        let tv_len = len_of(&tv_spans);
+        let total =
+            force_len.iter().sum::<usize>() + tv_len.iter().sum::<usize>() + owners.len() + size;
         MpiExchange {
             rank,
             owned: owners.iter().map(|&o| o as usize == rank).collect(),
             spans,
             force_len,
+            tv_spans,
+            tv_len,
             signal,
             inner: Mutex::new(Inner {
                 comm: world.duplicate(),
@@ -397,7 +402,13 @@ impl ChunkExchange for MpiExchange {
         self.owned[chunk]
     }
 
-    fn exchange(&self, slot_forces: Option<&mut [f64]>, energy: &mut [f64], with_energy: bool) {
+    fn exchange(
+        &self,
+        slot_forces: Option<&mut [f64]>,
+        facet_tv: &mut [f64],
+        energy: &mut [f64],
+        with_energy: bool,
+    ) {
         let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let Inner {
             comm,
@@ -409,11 +420,18 @@ impl ChunkExchange for MpiExchange {
         } = &mut *guard;
         let clock = std::time::Instant::now();
         let forces = slot_forces.is_some();
+        // The A ℓ t_V of the facets with a volumetric stress ride with the forces.
+        let tv = forces && !facet_tv.is_empty();
         send.clear();
         let mine = &self.chunks[self.rank];
         if let Some(sf) = &slot_forces {
             for &c in mine {
                 send.extend_from_slice(&sf[self.spans[c].clone()]);
+            }
+        }
+        if tv {
+            for &c in mine {
+                send.extend_from_slice(&facet_tv[self.tv_spans[c].clone()]);
             }
         }
         if with_energy {
@@ -423,6 +441,7 @@ impl ChunkExchange for MpiExchange {
         let mut at = 0;
         for (r, cs) in self.chunks.iter().enumerate() {
             let n = if forces { self.force_len[r] } else { 0 }
+                + if tv { self.tv_len[r] } else { 0 }
                 + if with_energy { cs.len() } else { 0 }
                 + 1;
             counts[r] = n as Count;
@@ -446,6 +465,14 @@ impl ChunkExchange for MpiExchange {
                         pos += n;
                     }
                 }
+                if tv {
+                    for &c in cs {
+                        let span = self.tv_spans[c].clone();
+                        let n = span.len();
+                        facet_tv[span].copy_from_slice(&recv[pos..pos + n]);
+                        pos += n;
+                    }
+                }
                 if with_energy {
                     for &c in cs {
                         energy[c] = recv[pos];
@@ -464,5 +491,47 @@ impl ChunkExchange for MpiExchange {
         stats.sent += send.len() as u64;
         stats.received += (at - send.len()) as u64;
         stats.seconds += clock.elapsed().as_secs_f64();
+    }
+
+    /// One `MPI_Allgatherv` of every rank's chunks' values, in rank order, each rank's chunks
+    /// ascending (a fixed order); then every chunk's span of `data` is its owner's.
+    fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
+        let guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let mine = &self.chunks[self.rank];
+        let send: Vec<f64> = mine
+            .iter()
+            .flat_map(|&c| data[spans[c].clone()].iter().copied())
+            .collect();
+        let count = |n: usize| {
+            Count::try_from(n).expect("a checkpoint gathers at most 2^31 - 1 values of a domain")
+        };
+        let lens: Vec<usize> = self
+            .chunks
+            .iter()
+            .map(|cs| cs.iter().map(|&c| spans[c].len()).sum())
+            .collect();
+        let counts: Vec<Count> = lens.iter().map(|&n| count(n)).collect();
+        let mut displs = Vec::with_capacity(lens.len());
+        let mut at = 0;
+        for &n in &lens {
+            displs.push(count(at));
+            at += n;
+        }
+        let mut recv = vec![0.0; at];
+        {
+            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+            guard.comm.all_gather_varcount_into(&send[..], &mut part);
+        }
+        for (r, cs) in self.chunks.iter().enumerate() {
+            if r == self.rank {
+                continue;
+            }
+            let mut pos = displs[r] as usize;
+            for &c in cs {
+                let n = spans[c].len();
+                data[spans[c].clone()].copy_from_slice(&recv[pos..pos + n]);
+                pos += n;
+            }
+        }
     }
 }

@@ -39,7 +39,13 @@ impl ChunkExchange for Fake {
     fn owns(&self, chunk: usize) -> bool {
         chunk % 2 == self.parity
     }
-    fn exchange(&self, slot_forces: Option<&mut [f64]>, energy: &mut [f64], with_energy: bool) {
+    fn exchange(
+        &self,
+        slot_forces: Option<&mut [f64]>,
+        _facet_tv: &mut [f64],
+        energy: &mut [f64],
+        with_energy: bool,
+    ) {
         *self.calls.lock().unwrap() += 1;
         let mut r = self.record.lock().unwrap();
         if self.parity == 1 {

@@ -4,7 +4,8 @@
 //!
 //! * The dog-bone (shortened: CD 200 steps, GC 100 coarse steps) and a cracking notched prism
 //!   (CD and GC, the ligament cracks: dissipated energy > 0): history.csv on 1, 2 and 3 ranks is
-//!   byte-identical to the single-process run's; so is the bimaterial bar with PrakashHjelmstad.
+//!   byte-identical to the single-process run's; so is the bimaterial bar with PrakashHjelmstad,
+//!   and a struck Polymer prism (a law with a volumetric stress), CD and GC.
 //! * A SIGTERM to one rank stops every rank at the same step boundary (status `interrupted`,
 //!   the history kept and ending at that step); a SIGKILL of one rank ends the job (mpirun's
 //!   message) and the history rows written so far are kept.
@@ -134,6 +135,21 @@ fn cracking_prism_central_difference_identical_on_1_2_3_ranks() {
 fn cracking_prism_gravouil_combescure_identical_on_1_2_3_ranks() {
     let h = identical_on_1_2_3_ranks("prism-crack-gc.ron");
     assert!(last(&h, "dissipated") > 6.79e-3, "{h}");
+}
+
+/// Polymer (a law with a volumetric stress): its tet forces need the A ℓ t_V of every facet,
+/// which the ranks exchange with the slot forces; the Elastic caps' chunks send none.
+#[test]
+fn polymer_prism_central_difference_identical_on_1_2_3_ranks() {
+    let h = identical_on_1_2_3_ranks("polymer-cd.ron");
+    // Struck hard enough that the Polymer facets yield: energy is dissipated.
+    assert!(last(&h, "dissipated") > 0.0, "{h}");
+}
+
+#[test]
+fn polymer_prism_gravouil_combescure_identical_on_1_2_3_ranks() {
+    let h = identical_on_1_2_3_ranks("polymer-gc.ron");
+    assert!(last(&h, "dissipated") > 0.0, "{h}");
 }
 
 /// A long run of the prism (to be stopped): the cracking prism for 20 000 steps.

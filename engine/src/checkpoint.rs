@@ -394,11 +394,19 @@ pub fn restore_state(r: &mut Reader<'_>, s: &mut State) -> Result<(), Checkpoint
 }
 
 /// Save the state a domain carries between steps: the material history of its facets, their
-/// tractions of the last force evaluation and the tets' volumetric strains.
+/// tractions of the last force evaluation and the tets' volumetric strains. In a distributed
+/// run the facet state of every chunk is gathered from its owner first
+/// ([`Domain::facet_state`], a collective every rank joins), so the bytes are those of one
+/// process.
 pub fn save_domain(w: &mut Writer, d: &Domain) {
-    w.f64s(&d.history);
-    let sigma: Vec<f64> = d.sigma.iter().flatten().copied().collect();
-    w.f64s(&sigma);
+    if d.exchange().is_some() {
+        let (history, sigma) = d.facet_state();
+        w.f64s(&history);
+        w.f64s(&sigma);
+    } else {
+        w.f64s(&d.history);
+        w.f64s(d.sigma.as_flattened());
+    }
     w.f64s(&d.eps_v);
 }
 

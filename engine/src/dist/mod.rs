@@ -43,9 +43,28 @@ pub trait ChunkExchange: Send + Sync {
     fn owns(&self, chunk: usize) -> bool;
     /// Complete the results of the chunks this rank does not own: the slot forces in
     /// `slot_forces` (the assembly's buffer, spans [`Assembly::chunk_force_span`]; `None` after a
-    /// stored-energy pass, which computes no forces) and, when `with_energy`, the per-chunk
-    /// stored-energy partials in `energy`.
-    fn exchange(&self, slot_forces: Option<&mut [f64]>, energy: &mut [f64], with_energy: bool);
+    /// stored-energy pass, which computes no forces), the per-facet A ℓ t_V [N·m] of the
+    /// laws with a volumetric stress in `facet_tv` (the domain's buffer, one value per facet,
+    /// spans [`Domain::chunk_tv_spans`]; empty when the domain has no such law, and after a
+    /// stored-energy pass) and, when `with_energy`, the per-chunk stored-energy partials in
+    /// `energy`.
+    fn exchange(
+        &self,
+        slot_forces: Option<&mut [f64]>,
+        facet_tv: &mut [f64],
+        energy: &mut [f64],
+        with_energy: bool,
+    );
+
+    /// Complete the per-facet state of the chunks this rank does not own from their owners:
+    /// chunk c's values are `data[spans[c]]` (spans ascending and disjoint, one per chunk,
+    /// e.g. [`Domain::chunk_history_spans`]), current only on the chunk's owner. A collective
+    /// (every rank calls it at the same point with the same spans), used when a checkpoint
+    /// is written: afterwards `data` holds every chunk's values on every rank, the
+    /// single-process array. The default does nothing (a process that owns every chunk).
+    fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
+        let _ = (data, spans);
+    }
 }
 
 /// One level of a run as the partition sees it: a domain's facets and assembly layout, and how

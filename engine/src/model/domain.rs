@@ -10,6 +10,7 @@ use crate::material::{FacetFields, MaterialKernel};
 use crate::mesh::NO_TET;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::ops::Range;
 use std::sync::Arc;
 
 /// Counters of [`Domain::internal_forces`] (for `ldpm bench`: where the time of a step goes).
@@ -234,17 +235,84 @@ impl Domain {
         }
         self.energy_fresh = want;
         if let Some(x) = self.exchange.get() {
-            x.exchange(Some(self.assembly.slot_forces_mut()), partial, want);
+            x.exchange(
+                Some(self.assembly.slot_forces_mut()),
+                &mut self.facet_tv,
+                partial,
+                want,
+            );
         }
         self.assembly.sum_forces(self.ndof, f_int, parallel);
         self.add_volumetric_forces(f_int);
     }
 
     /// Whether a law of this domain has a volumetric stress
-    /// ([`crate::material::Material::has_volumetric_stress`]): its forces then need every
-    /// facet's t_V, which a distributed run does not exchange yet.
+    /// ([`crate::material::Material::has_volumetric_stress`]) and the domain has tets: its
+    /// forces then need every facet's A ℓ t_V, which a distributed run exchanges with the
+    /// slot forces ([`Domain::chunk_tv_spans`]).
     pub fn has_volumetric_stress(&self) -> bool {
         !self.tet_sum.is_empty()
+    }
+
+    /// The exchange of a distributed run, if one is set ([`Domain::set_exchange`]).
+    pub(crate) fn exchange(&self) -> Option<&dyn crate::dist::ChunkExchange> {
+        self.exchange.get().map(|x| &**x)
+    }
+
+    /// Per chunk (chunk order): its facets' values in the per-facet A ℓ t_V buffer that
+    /// [`crate::dist::ChunkExchange::exchange`] completes — the chunk's facet range when its
+    /// law has a volumetric stress and the domain has tets
+    /// ([`Domain::has_volumetric_stress`]), else empty.
+    pub fn chunk_tv_spans(&self) -> Vec<Range<usize>> {
+        self.chunk_spans(|r, a, b| {
+            if self.has_volumetric_stress() && self.materials[r.material].has_volumetric_stress() {
+                a..b
+            } else {
+                a..a
+            }
+        })
+    }
+
+    /// Per chunk (chunk order): its facets' values in [`Domain::history`] (empty for a law
+    /// without history).
+    pub fn chunk_history_spans(&self) -> Vec<Range<usize>> {
+        self.chunk_spans(|r, a, b| {
+            let h = self.materials[r.material].history_len();
+            let ha = r.history_offset + h * (a - r.start);
+            ha..ha + h * (b - a)
+        })
+    }
+
+    /// Per chunk (chunk order): `span(range, first facet, end facet)`.
+    fn chunk_spans(
+        &self,
+        span: impl Fn(&MaterialRange, usize, usize) -> Range<usize>,
+    ) -> Vec<Range<usize>> {
+        let chunk = self.assembly.chunk;
+        let mut out = Vec::with_capacity(self.assembly.n_chunks());
+        for (r, rc) in self.ranges.iter().zip(&self.assembly.ranges) {
+            for c in 0..rc.chunks {
+                let a = r.start + c * chunk;
+                out.push(span(r, a, (a + chunk).min(r.end)));
+            }
+        }
+        out
+    }
+
+    /// The facet state a checkpoint holds ([`crate::checkpoint::save_domain`]): the
+    /// material history and the tractions `sigma` (3 values per facet), of every chunk — in
+    /// a distributed run gathered from the chunks' owners
+    /// ([`crate::dist::ChunkExchange::gather_chunks`], a collective), so that every rank has
+    /// the single-process arrays.
+    pub fn facet_state(&self) -> (Vec<f64>, Vec<f64>) {
+        let mut history = self.history.clone();
+        let mut sigma: Vec<f64> = self.sigma.iter().flatten().copied().collect();
+        if let Some(x) = self.exchange() {
+            x.gather_chunks(&mut history, &self.chunk_history_spans());
+            let spans = self.chunk_spans(|_, a, b| 3 * a..3 * b);
+            x.gather_chunks(&mut sigma, &spans);
+        }
+        (history, sigma)
     }
 
     /// The forces of the volumetric stresses (laws with
@@ -369,7 +437,7 @@ impl Domain {
             }
         }
         if let Some(x) = self.exchange.get() {
-            x.exchange(None, &mut partial, true);
+            x.exchange(None, &mut [], &mut partial, true);
         }
         partial.iter().sum()
     }
