@@ -56,6 +56,8 @@ pub struct RunArgs {
     pub restart: Option<PathBuf>,
     /// `--profile`.
     pub profile: bool,
+    /// `--stop-after`.
+    pub stop_after: Option<u64>,
 }
 
 /// `ldpm run` under an MPI launcher: `None` when the world has one rank (the caller runs the
@@ -136,13 +138,9 @@ fn report(
 }
 
 /// Why a distributed run refuses a scene or an option (the same on every rank).
-fn refusal(args: &RunArgs, snapshots: usize, checkpoint_every: u64, size: usize) -> Option<String> {
-    let what = if args.restart.is_some() {
-        "--restart"
-    } else if snapshots > 0 {
+fn refusal(snapshots: usize, size: usize) -> Option<String> {
+    let what = if snapshots > 0 {
         "output.snapshots > 0 (parallel VTU is not built yet; set snapshots: 0)"
-    } else if checkpoint_every > 0 {
-        "output.checkpoint_every > 0 (set checkpoint_every: 0)"
     } else {
         return None;
     };
@@ -191,7 +189,7 @@ fn setup(
         }
     };
     let out = &prep.scene.file.output;
-    if let Some(why) = refusal(args, out.snapshots, out.checkpoint_every, size) {
+    if let Some(why) = refusal(out.snapshots, size) {
         return Err(Failure::new(why, 1));
     }
     let h = prep.stepper.macro_step();
@@ -237,9 +235,9 @@ fn distributed(
         progress: rank == 0,
         no_files: rank != 0,
         interrupt: Some(&AGREED),
-        no_checkpoint: Some(
-            "a distributed run writes none (each rank holds the material history of its own facets)",
-        ),
+        restart: args.restart.clone(),
+        stop_after: args.stop_after,
+        checkpoint_collective: true,
         ..Default::default()
     };
     let s = run::run(prep, &opts, exec);

@@ -6,8 +6,11 @@
 //!   (CD and GC, the ligament cracks: dissipated energy > 0): history.csv on 1, 2 and 3 ranks is
 //!   byte-identical to the single-process run's; so is the bimaterial bar with PrakashHjelmstad,
 //!   and a struck Polymer prism (a law with a volumetric stress), CD and GC.
+//! * Checkpoints (`output.checkpoint_every`, `--stop-after`) of 2 and 3 ranks are the
+//!   single-process file byte for byte; a restart on 2 ranks, or on one process from a 3-rank
+//!   checkpoint, gives the straight run's history.csv (the prisms CD and GC, Polymer GC).
 //! * A SIGTERM to one rank stops every rank at the same step boundary (status `interrupted`,
-//!   the history kept and ending at that step); a SIGKILL of one rank ends the job (mpirun's
+//!   the history kept and ending at that step, a checkpoint written); a SIGKILL of one rank ends the job (mpirun's
 //!   message) and the history rows written so far are kept.
 //! * A scene asking for what a distributed run does not write yet (snapshots) is refused on
 //!   every rank with one message; so is a bad scene (the single-process message, once).
@@ -152,6 +155,119 @@ fn polymer_prism_gravouil_combescure_identical_on_1_2_3_ranks() {
     assert!(last(&h, "dissipated") > 0.0, "{h}");
 }
 
+/// Run `ldpm ARGS` as one plain process; assert it exits with `code`.
+fn single(args: &[&str], code: i32) -> Output {
+    let o = Command::new(LDPM).args(args).output().unwrap();
+    assert_eq!(o.status.code(), Some(code), "{}", text(&o));
+    o
+}
+
+/// `mpirun -np N ldpm ARGS`; assert it exits with `code`.
+fn ranks(np: usize, args: &[&str], code: i32) -> Output {
+    let o = mpirun(np, args).output().unwrap();
+    assert_eq!(o.status.code(), Some(code), "np {np}: {}", text(&o));
+    o
+}
+
+/// Checkpoints and restarts of `scene` on N ranks:
+/// * with `output.checkpoint_every`, the checkpoint a 2-rank run writes at the end (its facet
+///   state gathered from the chunks' owners) is the single-process file byte for byte;
+/// * a run stopped after step k (`--stop-after`, status interrupted, exit 128) on 2 and on 3
+///   ranks writes the single-process checkpoint of step k byte for byte;
+/// * the restart of the 2-rank checkpoint on 2 ranks, and of the 3-rank one on one process,
+///   ends with the history.csv of the straight single-process run, byte for byte.
+fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
+    let dir = scratch(&format!("ck-{scene}"));
+    let every = dir.join("every.ron");
+    let text = std::fs::read_to_string(data(scene))
+        .unwrap()
+        .replace("history_every:", "checkpoint_every: 250, history_every:");
+    assert!(text.contains("checkpoint_every: 250"), "{text}");
+    std::fs::write(&every, text).unwrap();
+    let ck = |out: &Path| std::fs::read(out.join("checkpoint.ldpmck")).unwrap();
+    let run = |np: usize, scene: &Path, out: &Path, extra: &[&str], code: i32| {
+        let mut a = vec![
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        a.extend_from_slice(extra);
+        if np == 0 {
+            single(&a, code)
+        } else {
+            ranks(np, &a, code)
+        }
+    };
+    // The straight run, its final checkpoint; the 2-rank one.
+    let straight = dir.join("straight");
+    run(0, &every, &straight, &[], 0);
+    let reference = std::fs::read_to_string(straight.join("history.csv")).unwrap();
+    let n = last(&reference, "step") as u64;
+    assert!(n > 20, "{reference}");
+    let two = dir.join("every2");
+    run(2, &every, &two, &[], 0);
+    assert!(
+        ck(&straight) == ck(&two),
+        "the 2-rank final checkpoint differs from one process's"
+    );
+    // Stopped half-way.
+    let k = (n / 2).to_string();
+    let stop = ["--stop-after", k.as_str()];
+    let path = data(scene);
+    let half = dir.join("half1");
+    let o = run(0, &path, &half, &stop, 128);
+    let msg = format!("interrupted by the requested stop (RunOptions::stop_after) after step {k}");
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains(&msg),
+        "{}",
+        self::text(&o)
+    );
+    let reference_ck = ck(&half);
+    for np in [2, 3] {
+        let out = dir.join(format!("half{np}"));
+        let o = run(np, &path, &out, &stop, 128);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(stderr.matches(&msg).count(), 1, "np {np}: {stderr}");
+        assert!(
+            stderr.contains("checkpoint written to"),
+            "np {np}: {stderr}"
+        );
+        assert!(
+            ck(&out) == reference_ck,
+            "np {np}: the checkpoint of step {k} differs from one process's"
+        );
+    }
+    // Restarts: 2 ranks from the 2-rank checkpoint, one process from the 3-rank one.
+    for (np, folder) in [(2, "half2"), (0, "half3")] {
+        let out = dir.join(folder);
+        let c = out.join("checkpoint.ldpmck");
+        let o = run(np, &path, &out, &["--restart", c.to_str().unwrap()], 0);
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert_eq!(stdout.matches("status: Completed").count(), 1, "{stdout}");
+        let h = std::fs::read_to_string(out.join("history.csv")).unwrap();
+        assert!(
+            h == reference,
+            "{folder} restarted on {np} ranks: history.csv differs from the straight run"
+        );
+    }
+}
+
+#[test]
+fn cracking_prism_central_difference_checkpoints_and_restarts_on_n_ranks() {
+    checkpoints_and_restarts_are_the_single_process_ones("prism-crack-cd.ron");
+}
+
+#[test]
+fn cracking_prism_gravouil_combescure_checkpoints_and_restarts_on_n_ranks() {
+    checkpoints_and_restarts_are_the_single_process_ones("prism-crack-gc.ron");
+}
+
+#[test]
+fn polymer_prism_gravouil_combescure_checkpoints_and_restarts_on_n_ranks() {
+    checkpoints_and_restarts_are_the_single_process_ones("polymer-gc.ron");
+}
+
 /// A long run of the prism (to be stopped): the cracking prism for 20 000 steps.
 fn long_prism(dir: &Path) -> PathBuf {
     let text = std::fs::read_to_string(data("prism-crack-cd.ron"))
@@ -251,10 +367,7 @@ fn sigterm_to_one_rank_stops_every_rank_at_one_step_and_keeps_the_history() {
         .unwrap()
         .parse()
         .unwrap();
-    assert!(
-        stderr.contains("no checkpoint: a distributed run writes none"),
-        "{t}"
-    );
+    assert!(stderr.contains("checkpoint written to"), "{t}");
     assert!(step > 0 && step < 20_000, "{t}");
     // The history ends at the state reached: its last row is that step.
     let h = std::fs::read_to_string(&history).unwrap();

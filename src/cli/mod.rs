@@ -65,6 +65,10 @@ pub enum Cmd {
         /// the one the checkpoint was written from (outputs, health and title may change).
         #[arg(long)]
         restart: Option<PathBuf>,
+        /// End the run after this macro step as an interrupted one, with a checkpoint to
+        /// continue from (as a signal would): for batch jobs with a time limit, and tests.
+        #[arg(long, value_name = "STEP")]
+        stop_after: Option<u64>,
         /// Print where the time loop's wall time went (forces per part, explicit stages, the
         /// interface, ledger, monitors, history, snapshots, checkpoints, other); the summary
         /// JSON always has it as `time_breakdown` [s].
@@ -254,6 +258,7 @@ pub fn execute(cmd: Cmd, reg: &Registry, exec: &Exec) -> Result<(), Failure> {
             out,
             restart,
             profile,
+            stop_after,
         } => {
             // Under mpirun with several ranks (feature `mpi`): the distributed run.
             #[cfg(feature = "mpi")]
@@ -264,6 +269,7 @@ pub fn execute(cmd: Cmd, reg: &Registry, exec: &Exec) -> Result<(), Failure> {
                     out: out.clone(),
                     restart: restart.clone(),
                     profile,
+                    stop_after,
                 };
                 if let Some(r) = crate::distributed::run(&args, reg, exec) {
                     return r;
@@ -276,6 +282,7 @@ pub fn execute(cmd: Cmd, reg: &Registry, exec: &Exec) -> Result<(), Failure> {
                 progress: true,
                 restart,
                 interrupt: Some(interrupt),
+                stop_after,
                 ..Default::default()
             };
             let s = run_file(&scene, reg, &opts, exec);

@@ -76,6 +76,11 @@ pub struct RunOptions {
     /// history of its own facets only, so one rank's checkpoint would not be the whole state);
     /// an interrupted run says `no checkpoint: REASON`.
     pub no_checkpoint: Option<&'static str>,
+    /// A distributed run's rank that writes no files (`no_files`) but joins every checkpoint:
+    /// it builds the checkpoint's contents as the writing rank does (saving a domain gathers
+    /// its facet state from the chunks' owners, a collective every rank joins at the same
+    /// step: [`crate::dist::ChunkExchange::gather_chunks`]) and drops them.
+    pub checkpoint_collective: bool,
 }
 
 /// One part of a stepper with its step checked against its guaranteed stable step.
@@ -582,12 +587,18 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
                       snaps: &Option<Snapshots>,
                       summary: &mut Summary|
      -> Result<(), String> {
-        let Some(path) = &ck_path else {
-            return Err("no checkpoint: the run writes no files".into());
-        };
         if let Some(why) = opts.no_checkpoint {
             return Err(why.into());
         }
+        let Some(path) = &ck_path else {
+            if opts.checkpoint_collective {
+                // The rank that writes needs this rank's facet state: join the gather.
+                restart::payload(&hashes, step, stepper, health, rec, &[])
+                    .map_err(|e| format!("checkpoint: {e}"))?;
+                return Ok(());
+            }
+            return Err("no checkpoint: the run writes no files".into());
+        };
         // The checkpoint lists the snapshots written: every one handed to the writer must
         // be on disk first.
         if let Some(s) = snaps {
