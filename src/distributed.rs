@@ -137,18 +137,6 @@ fn report(
     }
 }
 
-/// Why a distributed run refuses a scene or an option (the same on every rank).
-fn refusal(snapshots: usize, size: usize) -> Option<String> {
-    let what = if snapshots > 0 {
-        "output.snapshots > 0 (parallel VTU is not built yet; set snapshots: 0)"
-    } else {
-        return None;
-    };
-    Some(format!(
-        "a distributed run ({size} ranks) does not support {what}; run it on one rank for that"
-    ))
-}
-
 /// A failure's text printed as it is (a single process's summary text of a scene it cannot
 /// run), not as `error: …`.
 #[derive(Debug)]
@@ -164,6 +152,8 @@ impl std::fmt::Display for Verbatim {
 struct Ready {
     prep: crate::Prepared,
     exchanges: Vec<Arc<MpiExchange>>,
+    /// This rank's share of the snapshots.
+    pieces: Arc<run::Pieces>,
 }
 
 /// Load, check and partition the scene on this rank (every rank alike) and set the exchanges.
@@ -188,12 +178,9 @@ fn setup(
             return Err(Failure::new(Verbatim(summary_text(&s)), 1));
         }
     };
-    let out = &prep.scene.file.output;
-    if let Some(why) = refusal(out.snapshots, size) {
-        return Err(Failure::new(why, 1));
-    }
     let h = prep.stepper.macro_step();
     let mut exchanges: Vec<Arc<MpiExchange>> = Vec::new();
+    let pieces;
     {
         let parts = prep.stepper.parts();
         let levels: Vec<LevelView<'_>> = parts
@@ -208,6 +195,25 @@ fn setup(
                 100.0 * d.imbalance()
             );
         }
+        // The snapshot pieces: the facets of this rank's chunks, the particles it owns.
+        let mut facets = Vec::new();
+        for ((p, owners), ranges) in parts.iter().zip(&d.chunk_owner).zip(&d.chunk_facets) {
+            for (&o, r) in owners.iter().zip(ranges) {
+                if o as usize == rank {
+                    facets.extend(r.clone().map(|k| p.domain.facets.model_id[k]));
+                }
+            }
+        }
+        facets.sort_unstable();
+        let particles = (0..d.particle_owner.len() as u32)
+            .filter(|&i| d.particle_owner[i as usize] as usize == rank)
+            .collect();
+        pieces = Arc::new(run::Pieces {
+            rank,
+            ranks: size,
+            facets,
+            particles,
+        });
         for (p, owners) in parts.iter().zip(&d.chunk_owner) {
             let x = Arc::new(MpiExchange::new(
                 world, rank, size, p.domain, owners, signal,
@@ -218,7 +224,11 @@ fn setup(
             }
         }
     }
-    Ok(Ready { prep, exchanges })
+    Ok(Ready {
+        prep,
+        exchanges,
+        pieces,
+    })
 }
 
 /// Run the prepared scene (a collective: every rank runs the same time loop).
@@ -229,7 +239,11 @@ fn distributed(
     rank: usize,
     ready: Ready,
 ) -> Result<(), Failure> {
-    let Ready { prep, exchanges } = ready;
+    let Ready {
+        prep,
+        exchanges,
+        pieces,
+    } = ready;
     let opts = RunOptions {
         out_dir: args.out.clone(),
         progress: rank == 0,
@@ -238,6 +252,7 @@ fn distributed(
         restart: args.restart.clone(),
         stop_after: args.stop_after,
         checkpoint_collective: true,
+        pieces: Some(pieces),
         ..Default::default()
     };
     let s = run::run(prep, &opts, exec);
@@ -265,6 +280,12 @@ fn distributed(
         _ => 1,
     };
     if rank != 0 {
+        if s.status == Status::Error {
+            // An output error of this rank alone (a snapshot piece): the others are still
+            // stepping.
+            eprintln!("error: rank {rank}: {}", s.message);
+            world.abort(i32::from(code));
+        }
         return if code == 0 {
             Ok(())
         } else {

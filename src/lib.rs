@@ -195,6 +195,7 @@ pub fn mesh_command(path: &Path, reg: &Registry, out_dir: &Path) -> Result<Strin
             v: &zeros,
             theta: &[],
             radius: &mesh.particles.radius,
+            ids: &[],
         },
     )?;
     files.push(pv);
@@ -224,6 +225,7 @@ pub fn mesh_command(path: &Path, reg: &Registry, out_dir: &Path) -> Result<Strin
             crack_opening: &vec![0.0; nf],
             stress: &vec![[0.0; 3]; nf],
             level: &[],
+            ids: &[],
         },
     )?;
     files.push(fv);

@@ -12,8 +12,9 @@
 //! * A SIGTERM to one rank stops every rank at the same step boundary (status `interrupted`,
 //!   the history kept and ending at that step, a checkpoint written); a SIGKILL of one rank ends the job (mpirun's
 //!   message) and the history rows written so far are kept.
-//! * A scene asking for what a distributed run does not write yet (snapshots) is refused on
-//!   every rank with one message; so is a bad scene (the single-process message, once).
+//! * Snapshots on 2 and 3 ranks: per-rank pieces and a `.pvtu` per snapshot, whose union is
+//!   the single-process snapshot bit for bit (read back with meshio).
+//! * A bad scene is refused on every rank with the single-process message, once.
 #![cfg(feature = "mpi")]
 
 use std::path::{Path, PathBuf};
@@ -396,30 +397,206 @@ fn sigkill_of_one_rank_ends_the_job_and_keeps_the_rows_written() {
     assert!(h.lines().all(|l| l.split(',').count() == width), "{h}");
 }
 
+/// Every array of the .vtu `files`, read by meshio (tests/tools/vtu_arrays.py: floats as
+/// their bit patterns); `None` (skipped) when meshio is not available, unless
+/// `LDPM_REQUIRE_VTK_READER` is set.
+fn vtu_arrays(files: &[PathBuf]) -> Option<serde_json::Value> {
+    let python = std::env::var("LDPM_PYTHON").unwrap_or_else(|_| "python3".into());
+    let o = Command::new(&python)
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/vtu_arrays.py"))
+        .args(files)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot start {python}: {e}"));
+    if o.status.code() == Some(3) {
+        assert!(
+            std::env::var_os("LDPM_REQUIRE_VTK_READER").is_none(),
+            "LDPM_REQUIRE_VTK_READER is set but meshio cannot be imported"
+        );
+        eprintln!("SKIPPED: no meshio (python3 -m pip install meshio)");
+        return None;
+    }
+    assert!(o.status.success(), "{}", text(&o));
+    Some(serde_json::from_slice(&o.stdout).unwrap())
+}
+
+/// The `file` attributes of a `.pvd` series, and their times.
+fn pvd(path: &Path) -> Vec<(String, String)> {
+    let t = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&t).unwrap();
+    doc.descendants()
+        .filter(|n| n.has_tag_name("DataSet"))
+        .map(|n| {
+            (
+                n.attribute("timestep").unwrap().to_string(),
+                n.attribute("file").unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// A `.pvtu`: its pieces' sources, and the names of the arrays its `data` section declares.
+fn pvtu(path: &Path, data: &str) -> (Vec<String>, Vec<String>) {
+    let t = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&t).unwrap();
+    let root = doc.root_element();
+    assert_eq!(root.attribute("type"), Some("PUnstructuredGrid"), "{t}");
+    let pieces = root
+        .descendants()
+        .filter(|n| n.has_tag_name("Piece"))
+        .map(|n| n.attribute("Source").unwrap().to_string())
+        .collect();
+    let section = root
+        .descendants()
+        .find(|n| n.has_tag_name(data))
+        .unwrap_or_else(|| panic!("no {data} in {t}"));
+    let arrays = section
+        .children()
+        .filter(|n| n.has_tag_name("PDataArray"))
+        .map(|n| n.attribute("Name").unwrap().to_string())
+        .collect();
+    (pieces, arrays)
+}
+
+/// The rows of one snapshot file, keyed by model id: for facets (`cells`) each cell's vertex
+/// coordinates and cell values, for particles each point's position and point values (the
+/// `id` array names the model ids; without it the row index is the id). Also the array names.
+fn rows(f: &serde_json::Value, cells: bool, id: &str) -> (Vec<(u64, String)>, Vec<String>) {
+    let data = &f[if cells { "cell_data" } else { "point_data" }];
+    let mut names: Vec<String> = data.as_object().unwrap().keys().cloned().collect();
+    names.retain(|n| n != id);
+    names.sort();
+    let n = if cells {
+        f["cells"].as_array().unwrap().len()
+    } else {
+        f["points"].as_array().unwrap().len()
+    };
+    let ids: Vec<u64> = match data.get(id) {
+        Some(v) => v
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_u64().unwrap())
+            .collect(),
+        None => (0..n as u64).collect(),
+    };
+    let out = (0..n)
+        .map(|r| {
+            let geometry = if cells {
+                let ps: Vec<&serde_json::Value> = f["cells"][r]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|p| &f["points"][p.as_u64().unwrap() as usize])
+                    .collect();
+                serde_json::to_string(&ps).unwrap()
+            } else {
+                f["points"][r].to_string()
+            };
+            let values: Vec<String> = names.iter().map(|a| data[a][r].to_string()).collect();
+            (ids[r], format!("{geometry} {}", values.join(" ")))
+        })
+        .collect();
+    (out, names)
+}
+
+/// Snapshots on N ranks (parallel VTU): every rank writes a piece of each snapshot with the
+/// facets of its chunks and the particles it owns, rank 0 the `.pvtu` naming every piece and
+/// the `.pvd` series of the `.pvtu` files. On 2 and 3 ranks: the series has the single
+/// process's times, each `.pvtu` lists exactly the pieces written (and nothing else is in the
+/// folder) and declares the pieces' arrays, and the union of the pieces is the single-process
+/// snapshot — every facet and particle exactly once, every value (geometry included) the
+/// same bits. The prism with GC (two levels, triangles, cracking).
 #[test]
-fn snapshots_are_refused_on_every_rank_with_one_message() {
-    let dir = scratch("refused");
-    let text = std::fs::read_to_string(data("prism-crack-cd.ron"))
+fn snapshots_on_2_and_3_ranks_are_pieces_whose_union_is_the_single_process_snapshot() {
+    let dir = scratch("snapshots");
+    let scene = dir.join("snaps.ron");
+    let t = std::fs::read_to_string(data("prism-crack-gc.ron"))
         .unwrap()
-        .replace("history_every: 10", "history_every: 10, snapshots: 2");
-    let p = dir.join("snaps.ron");
-    std::fs::write(&p, text).unwrap();
-    let o = mpirun(
-        2,
-        &[
-            "run",
-            p.to_str().unwrap(),
-            "--out",
-            dir.join("o").to_str().unwrap(),
-        ],
-    )
-    .output()
-    .unwrap();
-    assert_eq!(o.status.code(), Some(1), "{}", self::text(&o));
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    let msg = "error: a distributed run (2 ranks) does not support output.snapshots > 0 \
-               (parallel VTU is not built yet; set snapshots: 0); run it on one rank for that";
-    assert_eq!(stderr.matches(msg).count(), 1, "{stderr}");
+        .replace("history_every: 10", "history_every: 10, snapshots: 3");
+    std::fs::write(&scene, t).unwrap();
+    let arg = scene.to_str().unwrap();
+    let one = dir.join("single");
+    single(&["run", arg, "--out", one.to_str().unwrap()], 0);
+    let history = std::fs::read_to_string(one.join("history.csv")).unwrap();
+    for np in [2, 3] {
+        let out = dir.join(format!("np{np}"));
+        ranks(np, &["run", arg, "--out", out.to_str().unwrap()], 0);
+        let h = std::fs::read_to_string(out.join("history.csv")).unwrap();
+        assert!(h == history, "np {np}: history.csv differs");
+        let mut expected_files = vec![
+            "facets.pvd".to_string(),
+            "history.csv".into(),
+            "history.json".into(),
+            "particles.pvd".into(),
+        ];
+        for (series, cells, id, data) in [
+            ("facets", true, "facet_id", "PCellData"),
+            ("particles", false, "particle_id", "PPointData"),
+        ] {
+            let reference = pvd(&one.join(format!("{series}.pvd")));
+            let series_n = pvd(&out.join(format!("{series}.pvd")));
+            assert_eq!(reference.len(), 3, "{reference:?}");
+            assert_eq!(series_n.len(), 3, "np {np}: {series_n:?}");
+            for (k, ((t1, f1), (tn, fnn))) in reference.iter().zip(&series_n).enumerate() {
+                assert_eq!(t1, tn, "np {np}: {series} {k}: time");
+                assert_eq!(f1, &format!("{series}_{k:04}.vtu"));
+                assert_eq!(fnn, &format!("{series}_{k:04}.pvtu"), "np {np}");
+                let (pieces, declared) = pvtu(&out.join(fnn), data);
+                let names: Vec<String> = (0..np)
+                    .map(|r| format!("{series}_{k:04}_r{r}.vtu"))
+                    .collect();
+                assert_eq!(pieces, names, "np {np}: {fnn}");
+                expected_files.push(fnn.clone());
+                expected_files.extend(names.iter().cloned());
+                let mut files = vec![one.join(f1)];
+                files.extend(names.iter().map(|n| out.join(n)));
+                let Some(a) = vtu_arrays(&files) else {
+                    return;
+                };
+                let key = |p: &PathBuf| p.display().to_string();
+                let (whole, whole_names) = rows(&a[key(&files[0])], cells, id);
+                assert!(whole.len() > 100, "{series} {k}: {} rows", whole.len());
+                assert!(whole_names.len() >= 4, "{series}: {whole_names:?}");
+                let mut seen: Vec<Option<String>> = vec![None; whole.len()];
+                for piece in &files[1..] {
+                    let (r, piece_names) = rows(&a[key(piece)], cells, id);
+                    assert_eq!(piece_names, whole_names, "np {np}: {}", key(piece));
+                    assert!(!r.is_empty(), "np {np}: {} is empty", key(piece));
+                    for (m, v) in r {
+                        let slot = &mut seen[m as usize];
+                        assert!(slot.is_none(), "np {np}: {series} {m} in two pieces");
+                        *slot = Some(v);
+                    }
+                }
+                for (m, v) in &whole {
+                    let got = seen[*m as usize].as_ref();
+                    assert!(got.is_some(), "np {np}: {series} {m} in no piece");
+                    assert!(
+                        got == Some(v),
+                        "np {np}: {series} {m} of snapshot {k} differs"
+                    );
+                }
+                // The .pvtu declares the pieces' arrays (the single file's and the id).
+                let mut declared = declared;
+                declared.sort();
+                let mut want = whole_names.clone();
+                want.push(id.to_string());
+                want.sort();
+                assert_eq!(declared, want, "np {np}: {fnn}");
+            }
+        }
+        let mut listed: Vec<String> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| !n.starts_with('.'))
+            .collect();
+        listed.sort();
+        expected_files.sort();
+        assert_eq!(
+            listed, expected_files,
+            "np {np}: the folder holds exactly these"
+        );
+    }
 }
 
 /// A scene error (here a field the scene format does not know) is the same on every rank: the

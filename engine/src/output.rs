@@ -123,6 +123,9 @@ pub struct ParticleSnapshot<'a> {
     pub theta: &'a [DVec3],
     /// Radii [m].
     pub radius: &'a [f64],
+    /// Model particle id of each point (a distributed run's piece: Int64 point array
+    /// `particle_id`); empty: no such array.
+    pub ids: &'a [u32],
 }
 
 /// Facet fields of one snapshot (model facet order).
@@ -136,6 +139,9 @@ pub struct FacetSnapshot<'a> {
     /// Time level of each facet as run (0 = finest); empty: no `level` array (a mesh that
     /// is not run).
     pub level: &'a [u32],
+    /// Model facet id of each cell (a distributed run's piece: Int64 cell array `facet_id`);
+    /// empty: no such array.
+    pub ids: &'a [u32],
 }
 
 /// Uncompressed bytes per block of a compressed data array (VTK's default block size).
@@ -195,6 +201,15 @@ fn int_array(s: &mut String, name: &str, values: impl Iterator<Item = i32>) {
     binary_array(s, "Int32", name, 1, &raw);
 }
 
+/// Model ids as an Int64 array (a distributed run's pieces: `particle_id`, `facet_id`).
+fn id_array(s: &mut String, name: &str, ids: &[u32]) {
+    let raw: Vec<u8> = ids
+        .iter()
+        .flat_map(|&k| i64::from(k).to_le_bytes())
+        .collect();
+    binary_array(s, "Int64", name, 1, &raw);
+}
+
 /// The Cells section: `connectivity` (point ids), `offsets` (end of each cell's ids) and
 /// `types` (VTK cell type), `per` points per cell.
 fn cells(s: &mut String, connectivity: &[i64], per: usize, ty: u8) {
@@ -230,6 +245,9 @@ pub fn write_particles_vtu(path: &Path, p: &ParticleSnapshot<'_>) -> Result<(), 
         vec_array(&mut s, "rotation", p.theta);
     }
     data_array(&mut s, "radius", 1, p.radius.iter().copied());
+    if !p.ids.is_empty() {
+        id_array(&mut s, "particle_id", p.ids);
+    }
     s.push_str("</PointData>\n");
     s.push_str(VTU_TAIL);
     std::fs::write(path, s).map_err(|e| format!("{}: cannot write: {e}", path.display()))
@@ -349,9 +367,73 @@ pub fn write_facets_vtu(
     if !f.level.is_empty() {
         int_array(&mut s, "level", f.level.iter().map(|&l| l as i32));
     }
+    if !f.ids.is_empty() {
+        id_array(&mut s, "facet_id", f.ids);
+    }
     s.push_str("</CellData>\n");
     s.push_str(VTU_TAIL);
     std::fs::write(path, s).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+}
+
+/// One data array of a `.pvtu`: VTK type, name, components.
+pub type PArray = (&'static str, &'static str, usize);
+
+/// The point arrays of a particle piece ([`write_particles_vtu`] with ids), with rotations
+/// or not.
+pub fn particle_parrays(rotations: bool) -> Vec<PArray> {
+    let mut v = vec![("Float32", "displacement", 3), ("Float32", "velocity", 3)];
+    if rotations {
+        v.push(("Float32", "rotation", 3));
+    }
+    v.extend([("Float32", "radius", 1), ("Int64", "particle_id", 1)]);
+    v
+}
+
+/// The cell arrays of a facet piece ([`write_facets_vtu`] with levels and ids).
+pub fn facet_parrays() -> Vec<PArray> {
+    vec![
+        ("Float32", "damage", 1),
+        ("Float32", "crack_opening", 1),
+        ("Float32", "sigma_N", 1),
+        ("Float32", "sigma_M", 1),
+        ("Float32", "sigma_L", 1),
+        ("Int32", "material", 1),
+        ("Int32", "level", 1),
+        ("Int64", "facet_id", 1),
+    ]
+}
+
+/// Write a parallel VTU (`PUnstructuredGrid`) naming `pieces` (file names relative to the
+/// `.pvtu`'s folder, in rank order), whose points are Float32 `position` and whose point or
+/// cell arrays (`cell`: cell arrays) are `arrays`, as the pieces declare them. Through a
+/// temporary file and a rename.
+pub fn write_pvtu(
+    path: &Path,
+    arrays: &[PArray],
+    cell: bool,
+    pieces: &[String],
+) -> Result<(), String> {
+    let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"PUnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\" compressor=\"vtkZLibDataCompressor\">\n<PUnstructuredGrid GhostLevel=\"0\">\n");
+    s.push_str("<PPoints>\n<PDataArray type=\"Float32\" Name=\"position\" NumberOfComponents=\"3\"/>\n</PPoints>\n");
+    s.push_str("<PCells>\n<PDataArray type=\"Int64\" Name=\"connectivity\" NumberOfComponents=\"1\"/>\n<PDataArray type=\"Int64\" Name=\"offsets\" NumberOfComponents=\"1\"/>\n<PDataArray type=\"UInt8\" Name=\"types\" NumberOfComponents=\"1\"/>\n</PCells>\n");
+    let (tag, main) = if cell {
+        ("PCellData", "Scalars=\"damage\"")
+    } else {
+        ("PPointData", "Vectors=\"displacement\"")
+    };
+    let _ = writeln!(s, "<{tag} {main}>");
+    for (ty, name, comps) in arrays {
+        let _ = writeln!(
+            s,
+            "<PDataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\"/>"
+        );
+    }
+    let _ = writeln!(s, "</{tag}>");
+    for p in pieces {
+        let _ = writeln!(s, "<Piece Source=\"{p}\"/>");
+    }
+    s.push_str("</PUnstructuredGrid>\n</VTKFile>\n");
+    write_atomic(path, s.as_bytes())
 }
 
 /// A ParaView `.pvd` collection, rewritten after each added snapshot.

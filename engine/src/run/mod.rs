@@ -36,6 +36,7 @@ use crate::stability::{self, StableStep};
 use health::{Health, Totals};
 use progress::Progress;
 use recorder::Recorder;
+pub use snapshots::Pieces;
 use snapshots::{global_fields, Snapshots};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicI32, Ordering};
@@ -81,6 +82,9 @@ pub struct RunOptions {
     /// its facet state from the chunks' owners, a collective every rank joins at the same
     /// step: [`crate::dist::ChunkExchange::gather_chunks`]) and drops them.
     pub checkpoint_collective: bool,
+    /// A distributed run's share of the VTU snapshots ([`Pieces`]): this rank
+    /// writes its pieces (also when `no_files`), rank 0 the `.pvtu` files and the series.
+    pub pieces: Option<Arc<snapshots::Pieces>>,
 }
 
 /// One part of a stepper with its step checked against its guaranteed stable step.
@@ -590,6 +594,12 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         if let Some(why) = opts.no_checkpoint {
             return Err(why.into());
         }
+        // The checkpoint lists the snapshots written: every one handed to the writer must
+        // be on disk first (on every rank of a distributed run: its pieces, before it joins
+        // the gather that the writing rank waits for).
+        if let Some(s) = snaps {
+            s.flush()?;
+        }
         let Some(path) = &ck_path else {
             if opts.checkpoint_collective {
                 // The rank that writes needs this rank's facet state: join the gather.
@@ -599,11 +609,6 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             }
             return Err("no checkpoint: the run writes no files".into());
         };
-        // The checkpoint lists the snapshots written: every one handed to the writer must
-        // be on disk first.
-        if let Some(s) = snaps {
-            s.flush()?;
-        }
         let times = snaps.as_ref().map_or(&[][..], |s| &s.times[..]);
         let w = restart::payload(&hashes, step, stepper, health, rec, times)
             .map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
@@ -764,7 +769,25 @@ fn open_outputs(
     let dir = opts.out_dir.clone().unwrap_or_else(|| scene.output_dir());
     summary.out_dir = dir.display().to_string();
     if opts.no_files {
-        return Ok((None, None));
+        // A distributed run's rank without files still writes its snapshot pieces.
+        let Some(pieces) = opts.pieces.clone().filter(|_| out.snapshots > 0) else {
+            return Ok((None, None));
+        };
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| format!("{}: cannot create output folder: {e}", dir.display()))?;
+        let times = resumed.map_or(&[][..], |r| &r.snapshot_times[..]);
+        let mut files = Vec::new();
+        let s = Snapshots::resume(
+            &dir,
+            &scene.model,
+            out.snapshots,
+            n_steps,
+            times,
+            &mut files,
+            opts.inline_snapshots,
+            Some(pieces),
+        )?;
+        return Ok((None, Some(s)));
     }
     std::fs::create_dir_all(&dir)
         .map_err(|e| format!("{}: cannot create output folder: {e}", dir.display()))?;
@@ -798,6 +821,7 @@ fn open_outputs(
                 &r.snapshot_times,
                 &mut summary.files,
                 opts.inline_snapshots,
+                opts.pieces.clone(),
             )?,
             None => Snapshots::new(
                 &dir,
@@ -805,6 +829,7 @@ fn open_outputs(
                 out.snapshots,
                 n_steps,
                 opts.inline_snapshots,
+                opts.pieces.clone(),
             )?,
         })
     };

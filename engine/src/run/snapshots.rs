@@ -42,19 +42,56 @@ pub(crate) fn global_fields(
 }
 
 /// Whether `name` is one of the snapshot files a run writes (`particles.pvd`, `facets.pvd`,
-/// `particles_NNNN.vtu`, `facets_NNNN.vtu` with 4 or more digits); its number for a `.vtu`.
+/// `particles_NNNN.vtu`, `facets_NNNN.vtu` with 4 or more digits, and a distributed run's
+/// `particles_NNNN.pvtu`, `facets_NNNN.pvtu` and pieces `particles_NNNN_rR.vtu`,
+/// `facets_NNNN_rR.vtu`); its number for a `.vtu` or `.pvtu`.
 pub(crate) fn snapshot_file(name: &str) -> Option<Option<usize>> {
     if name == "particles.pvd" || name == "facets.pvd" {
         return Some(None);
     }
-    let stem = name.strip_suffix(".vtu")?;
-    let digits = stem
+    let all_digits = |d: &str| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit());
+    let (stem, piece) = match name.strip_suffix(".pvtu") {
+        Some(stem) => (stem, false),
+        None => (name.strip_suffix(".vtu")?, true),
+    };
+    let rest = stem
         .strip_prefix("particles_")
         .or_else(|| stem.strip_prefix("facets_"))?;
-    if digits.len() < 4 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+    let digits = match rest.split_once("_r") {
+        Some((d, rank)) if piece && all_digits(rank) => d,
+        Some(_) => return None,
+        None => rest,
+    };
+    if digits.len() < 4 || !all_digits(digits) {
         return None;
     }
     digits.parse().ok().map(Some)
+}
+
+/// A distributed run's share of the snapshots ([`super::RunOptions::pieces`]): every rank
+/// writes a piece of each snapshot with the facets whose state is current on it (those of
+/// its assembly chunks) and the particles it owns, `particles_NNNN_rR.vtu` and
+/// `facets_NNNN_rR.vtu` (R its rank), with the model ids of their rows (`particle_id`,
+/// `facet_id`); rank 0 also writes `particles_NNNN.pvtu` and `facets_NNNN.pvtu` naming the
+/// pieces of every rank, and the `.pvd` series lists the `.pvtu` files. The pieces of all
+/// ranks hold every facet and particle exactly once.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Pieces {
+    /// This rank.
+    pub rank: usize,
+    /// Ranks of the run.
+    pub ranks: usize,
+    /// The model facets of this rank's piece, ascending.
+    pub facets: Vec<u32>,
+    /// The model particles of this rank's piece, ascending.
+    pub particles: Vec<u32>,
+}
+
+impl Pieces {
+    /// File name of a snapshot's piece of `rank` (`series`: "particles" or "facets").
+    pub fn piece_name(series: &str, number: usize, rank: usize) -> String {
+        format!("{series}_{number:04}_r{rank}.vtu")
+    }
 }
 
 /// Remove the snapshot files ([`snapshot_file`]) of an earlier run from `dir`, keeping the
@@ -129,13 +166,16 @@ pub(crate) struct Snapshots {
     inline: Option<Encoder>,
     /// What the writer thread reports.
     shared: Arc<Shared>,
+    /// A distributed run's share ([`Pieces`]); `None`: whole files.
+    pieces: Option<Arc<Pieces>>,
 }
 
 /// Snapshots that may wait in the writer's queue besides the one being written: the loop
 /// runs ahead by at most this many snapshots' fields (the dog-bone's: about 5 MB each).
 pub(crate) const QUEUE: usize = 1;
 
-/// One snapshot's fields, owned, on their way to the writer.
+/// One snapshot's fields, owned, on their way to the writer (a piece's rows only, in the
+/// order of its [`Pieces`] lists).
 struct Job {
     /// Its number (file names `particles_NNNN.vtu`, `facets_NNNN.vtu`).
     number: usize,
@@ -157,15 +197,26 @@ struct Encoder {
     facets: PvdSeries,
     /// The facets' geometry and material, encoded once.
     mesh: output::FacetMesh,
-    /// Reference positions [m] and radii [m] of the particles.
+    /// Reference positions [m] and radii [m] of the particles (a piece's: its particles).
     x0: Vec<DVec3>,
     radius: Vec<f64>,
+    /// A distributed run's piece: this rank's share.
+    pieces: Option<Arc<Pieces>>,
+    /// Whether the particles have rotations (the `.pvtu` declares the arrays).
+    rotations: bool,
 }
 
 impl Encoder {
-    /// Write both files of `job`, each added to its series once complete.
+    /// Write both files of `job`, each added to its series once complete (a piece: this
+    /// rank's pieces; on rank 0 also the `.pvtu` files, added to the series).
     fn write(&mut self, job: &Job) -> Result<(), String> {
-        let pname = format!("particles_{:04}.vtu", job.number);
+        let n = job.number;
+        let piece = self.pieces.as_deref();
+        let name = |series: &str| match piece {
+            Some(p) => Pieces::piece_name(series, n, p.rank),
+            None => format!("{series}_{n:04}.vtu"),
+        };
+        let pname = name("particles");
         output::write_particles_vtu(
             &self.dir.join(&pname),
             &output::ParticleSnapshot {
@@ -174,10 +225,14 @@ impl Encoder {
                 v: &job.v,
                 theta: &job.theta,
                 radius: &self.radius,
+                ids: piece.map_or(&[], |p| &p.particles),
             },
         )?;
-        self.particles.add(job.t, &pname)?;
-        let fname = format!("facets_{:04}.vtu", job.number);
+        let pname = self.parallel("particles", n, false)?.unwrap_or(pname);
+        if self.pieces.as_ref().map_or(true, |p| p.rank == 0) {
+            self.particles.add(job.t, &pname)?;
+        }
+        let fname = name("facets");
         output::write_facets_vtu(
             &self.dir.join(&fname),
             &self.mesh,
@@ -186,9 +241,33 @@ impl Encoder {
                 crack_opening: &job.opening,
                 stress: &job.stress,
                 level: &job.level,
+                ids: piece.map_or(&[], |p| &p.facets),
             },
         )?;
-        self.facets.add(job.t, &fname)
+        let fname = self.parallel("facets", n, true)?.unwrap_or(fname);
+        if self.pieces.as_ref().map_or(true, |p| p.rank == 0) {
+            self.facets.add(job.t, &fname)?;
+        }
+        Ok(())
+    }
+
+    /// On rank 0 of a distributed run: write `{series}_NNNN.pvtu` naming every rank's piece
+    /// and return its name; `None` elsewhere.
+    fn parallel(&self, series: &str, n: usize, cell: bool) -> Result<Option<String>, String> {
+        let Some(p) = self.pieces.as_deref().filter(|p| p.rank == 0) else {
+            return Ok(None);
+        };
+        let name = format!("{series}_{n:04}.pvtu");
+        let pieces: Vec<String> = (0..p.ranks)
+            .map(|r| Pieces::piece_name(series, n, r))
+            .collect();
+        let arrays = if cell {
+            output::facet_parrays()
+        } else {
+            output::particle_parrays(self.rotations)
+        };
+        output::write_pvtu(&self.dir.join(&name), &arrays, cell, &pieces)?;
+        Ok(Some(name))
     }
 }
 
@@ -273,9 +352,10 @@ impl Snapshots {
         wanted: usize,
         n_steps: u64,
         inline: bool,
+        pieces: Option<Arc<Pieces>>,
     ) -> Result<Self, String> {
         Self::start(
-            Self::encoder(dir, model),
+            Self::encoder(dir, model, pieces),
             wanted,
             n_steps,
             0,
@@ -284,28 +364,51 @@ impl Snapshots {
         )
     }
 
-    fn encoder(dir: &Path, model: &Model) -> Encoder {
+    /// The encoder of the whole model, or of a piece's facets and particles.
+    fn encoder(dir: &Path, model: &Model, pieces: Option<Arc<Pieces>>) -> Encoder {
         let nf = model.facets.len();
-        let pairs: Vec<(u32, u32)> = (0..nf)
-            .map(|k| (model.facets.i[k], model.facets.j[k]))
-            .collect();
         let mut material = vec![0u32; nf];
         for r in &model.ranges {
             material[r.start..r.end].fill(r.material as u32);
         }
+        let facets: Vec<usize> = match &pieces {
+            Some(p) => p.facets.iter().map(|&k| k as usize).collect(),
+            None => (0..nf).collect(),
+        };
+        let pairs: Vec<(u32, u32)> = facets
+            .iter()
+            .map(|&k| (model.facets.i[k], model.facets.j[k]))
+            .collect();
+        let material: Vec<u32> = facets.iter().map(|&k| material[k]).collect();
+        let triangles: Option<Vec<[DVec3; 3]>> = model
+            .facet_vertices
+            .as_deref()
+            .map(|t| facets.iter().map(|&k| t[k]).collect());
+        let (x0, radius) = match &pieces {
+            Some(p) => (
+                p.particles.iter().map(|&i| model.x0[i as usize]).collect(),
+                p.particles
+                    .iter()
+                    .map(|&i| model.radius[i as usize])
+                    .collect(),
+            ),
+            None => (model.x0.clone(), model.radius.clone()),
+        };
         Encoder {
             particles: PvdSeries::new(&dir.join("particles.pvd")),
             facets: PvdSeries::new(&dir.join("facets.pvd")),
             mesh: output::FacetMesh::new(
                 &model.x0,
                 &pairs,
-                model.facet_vertices.as_deref(),
+                triangles.as_deref(),
                 &material,
                 &model.material_names,
             ),
             dir: dir.to_path_buf(),
-            x0: model.x0.clone(),
-            radius: model.radius.clone(),
+            x0,
+            radius,
+            pieces,
+            rotations: model.ndof() == 6,
         }
     }
 
@@ -319,6 +422,7 @@ impl Snapshots {
     ) -> Result<Self, String> {
         let shared = Arc::new(Shared::default());
         let dir = enc.dir.clone();
+        let pieces = enc.pieces.clone();
         let (writer, inline) = if inline {
             (None, Some(enc))
         } else {
@@ -334,6 +438,7 @@ impl Snapshots {
             writer,
             inline,
             shared,
+            pieces,
         })
     }
 
@@ -348,13 +453,19 @@ impl Snapshots {
         times: &[f64],
         files: &mut Vec<String>,
         inline: bool,
+        pieces: Option<Arc<Pieces>>,
     ) -> Result<Self, String> {
-        let mut enc = Self::encoder(dir, model);
-        for (k, &t) in times.iter().enumerate() {
-            enc.particles.add(t, &format!("particles_{k:04}.vtu"))?;
-            enc.facets.add(t, &format!("facets_{k:04}.vtu"))?;
+        // A distributed run's series lists the `.pvtu` files (rank 0 writes it).
+        let (ext, writes) = match &pieces {
+            Some(p) => ("pvtu", p.rank == 0),
+            None => ("vtu", true),
+        };
+        let mut enc = Self::encoder(dir, model, pieces);
+        for (k, &t) in times.iter().enumerate().filter(|_| writes) {
+            enc.particles.add(t, &format!("particles_{k:04}.{ext}"))?;
+            enc.facets.add(t, &format!("facets_{k:04}.{ext}"))?;
         }
-        if !times.is_empty() {
+        if !times.is_empty() && writes {
             files.push(dir.join("particles.pvd").display().to_string());
             files.push(dir.join("facets.pvd").display().to_string());
         }
@@ -402,7 +513,7 @@ impl Snapshots {
                 level[m] = p.level as u32;
             }
         }
-        let job = Job {
+        let mut job = Job {
             number: self.count,
             t,
             u,
@@ -413,6 +524,22 @@ impl Snapshots {
             stress,
             level,
         };
+        if let Some(p) = self.pieces.as_deref() {
+            // This rank's rows only: its facets (their state is current here) and particles.
+            fn pick<T: Copy>(v: &[T], ids: &[u32]) -> Vec<T> {
+                ids.iter().map(|&k| v[k as usize]).collect()
+            }
+            let (f, q) = (&p.facets, &p.particles);
+            job.u = pick(&job.u, q);
+            job.v = pick(&job.v, q);
+            if !job.theta.is_empty() {
+                job.theta = pick(&job.theta, q);
+            }
+            job.damage = pick(&job.damage, f);
+            job.opening = pick(&job.opening, f);
+            job.stress = pick(&job.stress, f);
+            job.level = pick(&job.level, f);
+        }
         if let Some(enc) = &mut self.inline {
             enc.write(&job)?;
         } else {
@@ -430,7 +557,7 @@ impl Snapshots {
             }
         }
         self.times.push(t);
-        if self.count == 0 {
+        if self.count == 0 && self.pieces.as_ref().map_or(true, |p| p.rank == 0) {
             files.push(self.dir.join("particles.pvd").display().to_string());
             files.push(self.dir.join("facets.pvd").display().to_string());
         }
