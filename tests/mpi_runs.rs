@@ -597,6 +597,29 @@ fn snapshots_on_2_and_3_ranks_are_pieces_whose_union_is_the_single_process_snaps
             "np {np}: the folder holds exactly these"
         );
     }
+    // A 2-rank run stopped after step 200 (one snapshot written) and restarted on 2 ranks
+    // ends with the files of the straight 2-rank run, byte for byte.
+    let straight = dir.join("np2");
+    let out = dir.join("restarted");
+    let o = out.to_str().unwrap();
+    ranks(2, &["run", arg, "--out", o, "--stop-after", "200"], 128);
+    assert!(out.join("facets_0000_r1.vtu").exists());
+    assert!(!out.join("facets_0001.pvtu").exists());
+    let ck = out.join("checkpoint.ldpmck");
+    ranks(
+        2,
+        &["run", arg, "--out", o, "--restart", ck.to_str().unwrap()],
+        0,
+    );
+    for e in std::fs::read_dir(&straight).unwrap() {
+        let name = e.unwrap().file_name();
+        if name.to_string_lossy().starts_with('.') {
+            continue;
+        }
+        let a = std::fs::read(straight.join(&name)).unwrap();
+        let b = std::fs::read(out.join(&name)).unwrap();
+        assert!(a == b, "{name:?} differs after the restart");
+    }
 }
 
 /// A scene error (here a field the scene format does not know) is the same on every rank: the
