@@ -3,13 +3,24 @@
 //! "Rank 1" evaluates the odd chunks and records its slot forces and energy partials; "rank 0"
 //! evaluates the even chunks and completes the odd ones from that record. Rank 0's internal
 //! forces and stored energy are then the bits of a domain that evaluated everything, and the
-//! chunks it does not own were really skipped (their tractions stay untouched).
+//! chunks it does not own were really skipped (their tractions stay untouched). With Polymer
+//! (a law with a volumetric stress) the facets' A ℓ t_V ride with the slot forces; and the
+//! facet state a checkpoint saves is gathered from the owners (`ChunkExchange::gather_chunks`),
+//! so rank 0's `save_domain` writes the one-domain bytes.
 
 mod common;
 
 use ldpm_engine::dist::ChunkExchange;
 use ldpm_engine::model::Domain;
 use std::sync::{Arc, Mutex};
+
+const POLYMER: &str = r#"(
+    mesh: Ldpm(shape: Box(size: (0.04, 0.04, 0.08)), d_min: 0.005, d_max: 0.010, seed: 1),
+    materials: [(law: Polymer(e: 3e9, nu: 0.35))],
+    integrator: CentralDifference(dt: 1e-7),
+    duration: 1e-7,
+    output: (history: false),
+)"#;
 
 const SCENE: &str = r#"(
     mesh: CubicLattice(n: (20, 20, 20), spacing: 0.01),
@@ -19,11 +30,14 @@ const SCENE: &str = r#"(
     output: (history: false),
 )"#;
 
-/// What "rank 1" hands to "rank 0": the slot-force buffer and the energy partials.
+/// What "rank 1" hands to "rank 0": the slot-force buffer, the A ℓ t_V buffer, the energy
+/// partials and the arrays of its `gather_chunks` calls.
 #[derive(Default)]
 struct Record {
     forces: Vec<f64>,
+    tv: Vec<f64>,
     energy: Vec<f64>,
+    gathered: Vec<Vec<f64>>,
 }
 
 /// A fake rank: owns the chunks of one parity; either records its results or completes the
@@ -32,6 +46,7 @@ struct Fake {
     parity: usize,
     record: Arc<Mutex<Record>>,
     spans: Vec<std::ops::Range<usize>>,
+    tv_spans: Vec<std::ops::Range<usize>>,
     calls: Mutex<u32>,
 }
 
@@ -42,7 +57,7 @@ impl ChunkExchange for Fake {
     fn exchange(
         &self,
         slot_forces: Option<&mut [f64]>,
-        _facet_tv: &mut [f64],
+        facet_tv: &mut [f64],
         energy: &mut [f64],
         with_energy: bool,
     ) {
@@ -51,6 +66,7 @@ impl ChunkExchange for Fake {
         if self.parity == 1 {
             if let Some(sf) = slot_forces {
                 r.forces = sf.to_vec();
+                r.tv = facet_tv.to_vec();
             }
             if with_energy {
                 r.energy = energy.to_vec();
@@ -64,9 +80,26 @@ impl ChunkExchange for Fake {
             }
             if let Some(sf) = slot_forces.as_deref_mut() {
                 sf[span.clone()].copy_from_slice(&r.forces[span.clone()]);
+                let tv = self.tv_spans[c].clone();
+                if !tv.is_empty() {
+                    facet_tv[tv.clone()].copy_from_slice(&r.tv[tv]);
+                }
             }
             if with_energy {
                 energy[c] = r.energy[c];
+            }
+        }
+    }
+    fn gather_chunks(&self, data: &mut [f64], spans: &[std::ops::Range<usize>]) {
+        let mut r = self.record.lock().unwrap();
+        if self.parity == 1 {
+            r.gathered.push(data.to_vec());
+            return;
+        }
+        let theirs = r.gathered.remove(0);
+        for (c, s) in spans.iter().enumerate() {
+            if !self.owns(c) {
+                data[s.clone()].copy_from_slice(&theirs[s.clone()]);
             }
         }
     }
@@ -74,7 +107,16 @@ impl ChunkExchange for Fake {
 
 #[test]
 fn two_fake_ranks_give_the_forces_and_energy_of_one_domain_bit_for_bit() {
-    let scene = common::scene(SCENE);
+    two_fake_ranks(SCENE);
+}
+
+#[test]
+fn two_fake_ranks_give_the_polymer_forces_with_volumetric_stresses_bit_for_bit() {
+    two_fake_ranks(POLYMER);
+}
+
+fn two_fake_ranks(text: &str) {
+    let scene = common::scene(text);
     let model = &scene.model;
     let mut reference = Domain::whole(model);
     let mut rank0 = Domain::whole(model);
@@ -90,6 +132,7 @@ fn two_fake_ranks_give_the_forces_and_energy_of_one_domain_bit_for_bit() {
             parity,
             record: record.clone(),
             spans: spans.clone(),
+            tv_spans: reference.chunk_tv_spans(),
             calls: Mutex::new(0),
         })
     };
@@ -153,4 +196,22 @@ fn two_fake_ranks_give_the_forces_and_energy_of_one_domain_bit_for_bit() {
     );
     assert_eq!(*f0.calls.lock().unwrap(), 2);
     assert_eq!(*f1.calls.lock().unwrap(), 2);
+    // The facet state a checkpoint saves: not current on rank 0 for the chunks of rank 1, it
+    // is gathered (rank 1 hands its arrays over first), and rank 0 writes the one-domain bytes.
+    assert_ne!(rank0.sigma, reference.sigma);
+    let save = |d: &Domain| {
+        let mut w = ldpm_engine::checkpoint::Writer::new();
+        ldpm_engine::checkpoint::save_domain(&mut w, d);
+        w.buf
+    };
+    save(&rank1);
+    assert!(
+        save(&rank0) == save(&reference),
+        "rank 0's checkpoint bytes"
+    );
+    // Polymer's volumetric stresses were exchanged (its tet forces are in the bits above).
+    let tv_values: usize = reference.chunk_tv_spans().iter().map(|s| s.len()).sum();
+    let volumetric = reference.has_volumetric_stress();
+    assert_eq!(volumetric, tv_values == reference.facets.len());
+    assert_eq!(volumetric, text == POLYMER);
 }

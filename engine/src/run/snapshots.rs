@@ -671,6 +671,10 @@ mod tests {
         assert_eq!(snapshot_file("facets_0003.vtu"), Some(Some(3)));
         assert_eq!(snapshot_file("particles_12345.vtu"), Some(Some(12345)));
         assert_eq!(snapshot_file("facets.pvd"), Some(None));
+        // A distributed run's: the .pvtu and the pieces of every rank.
+        assert_eq!(snapshot_file("facets_0003.pvtu"), Some(Some(3)));
+        assert_eq!(snapshot_file("particles_0012_r0.vtu"), Some(Some(12)));
+        assert_eq!(snapshot_file("facets_0003_r17.vtu"), Some(Some(3)));
         for other in [
             "facets_003.vtu",
             "facets_00a3.vtu",
@@ -679,6 +683,10 @@ mod tests {
             "history.csv",
             "my_particles_0001.vtu",
             "other.pvd",
+            "facets_0003_r.vtu",
+            "facets_0003_rx.vtu",
+            "facets_0003_r1.pvtu",
+            "facets_003.pvtu",
         ] {
             assert_eq!(snapshot_file(other), None, "{other}");
         }
