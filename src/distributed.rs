@@ -11,7 +11,13 @@
 //! one process, bit for bit, and history.csv (written by rank 0 alone) is the single-process
 //! file. The state is replicated (every rank holds the whole model): the memory of one rank is
 //! that of one process, and the bytes a rank receives per evaluation are the slot forces of
-//! the chunks it does not own.
+//! the chunks it does not own (and, for a law with a volumetric stress, their facets' A ℓ t_V).
+//!
+//! Only a chunk's owner keeps its facets' material history and tractions current: a checkpoint
+//! gathers them from the owners ([`ChunkExchange::gather_chunks`]), so rank 0 writes the
+//! single-process file, and a restart on any number of ranks reads it on every rank. Snapshots
+//! are parallel VTU: each rank writes the pieces of its chunks' facets and its particles
+//! ([`run::Pieces`]), rank 0 the `.pvtu` files and the series.
 //!
 //! Stops: a signal on any rank is agreed at the next force evaluation (its number rides with
 //! the exchange), so every rank ends at the same step boundary with status `interrupted`; a

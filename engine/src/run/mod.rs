@@ -73,9 +73,9 @@ pub struct RunOptions {
     /// thread (the same bytes, the loop waits for each file): the reference the writer is
     /// tested against.
     pub inline_snapshots: bool,
-    /// Write no checkpoint, for this reason (a distributed run: each rank holds the material
-    /// history of its own facets only, so one rank's checkpoint would not be the whole state);
-    /// an interrupted run says `no checkpoint: REASON`.
+    /// Write no checkpoint, for this reason (a caller whose state a checkpoint would not
+    /// hold); an interrupted run says `no checkpoint: REASON`. (A distributed run does write
+    /// them: [`RunOptions::checkpoint_collective`].)
     pub no_checkpoint: Option<&'static str>,
     /// A distributed run's rank that writes no files (`no_files`) but joins every checkpoint:
     /// it builds the checkpoint's contents as the writing rank does (saving a domain gathers
