@@ -87,6 +87,15 @@ pub struct Pieces {
     pub particles: Vec<u32>,
 }
 
+/// Whether this process writes the `.pvd` series (and the `.pvtu` files): a single process,
+/// or rank 0 of a distributed run.
+fn writes_series(pieces: &Option<Arc<Pieces>>) -> bool {
+    match pieces {
+        Some(p) => p.rank == 0,
+        None => true,
+    }
+}
+
 impl Pieces {
     /// File name of a snapshot's piece of `rank` (`series`: "particles" or "facets").
     pub fn piece_name(series: &str, number: usize, rank: usize) -> String {
@@ -229,7 +238,7 @@ impl Encoder {
             },
         )?;
         let pname = self.parallel("particles", n, false)?.unwrap_or(pname);
-        if self.pieces.as_ref().map_or(true, |p| p.rank == 0) {
+        if writes_series(&self.pieces) {
             self.particles.add(job.t, &pname)?;
         }
         let fname = name("facets");
@@ -245,7 +254,7 @@ impl Encoder {
             },
         )?;
         let fname = self.parallel("facets", n, true)?.unwrap_or(fname);
-        if self.pieces.as_ref().map_or(true, |p| p.rank == 0) {
+        if writes_series(&self.pieces) {
             self.facets.add(job.t, &fname)?;
         }
         Ok(())
@@ -445,6 +454,7 @@ impl Snapshots {
     /// The series of a restarted run: the snapshots at `times` were written (files
     /// `particles_0000.vtu`... in `dir`); the `.pvd` files are rewritten to list exactly them
     /// and the numbering continues after them.
+    #[allow(clippy::too_many_arguments)]
     pub fn resume(
         dir: &Path,
         model: &Model,
@@ -456,10 +466,8 @@ impl Snapshots {
         pieces: Option<Arc<Pieces>>,
     ) -> Result<Self, String> {
         // A distributed run's series lists the `.pvtu` files (rank 0 writes it).
-        let (ext, writes) = match &pieces {
-            Some(p) => ("pvtu", p.rank == 0),
-            None => ("vtu", true),
-        };
+        let ext = if pieces.is_some() { "pvtu" } else { "vtu" };
+        let writes = writes_series(&pieces);
         let mut enc = Self::encoder(dir, model, pieces);
         for (k, &t) in times.iter().enumerate().filter(|_| writes) {
             enc.particles.add(t, &format!("particles_{k:04}.{ext}"))?;
@@ -557,7 +565,7 @@ impl Snapshots {
             }
         }
         self.times.push(t);
-        if self.count == 0 && self.pieces.as_ref().map_or(true, |p| p.rank == 0) {
+        if self.count == 0 && writes_series(&self.pieces) {
             files.push(self.dir.join("particles.pvd").display().to_string());
             files.push(self.dir.join("facets.pvd").display().to_string());
         }
