@@ -172,7 +172,7 @@ fn setup(
     size: usize,
 ) -> Result<Ready, Failure> {
     let signal = run::signals::install().map_err(|e| Failure::new(e, 2))?;
-    let prep = match crate::prepare(&args.scene, reg, exec) {
+    let mut prep = match crate::prepare(&args.scene, reg, exec) {
         Ok(p) => p,
         Err((status, m)) => {
             // What a single process says and writes for a scene it cannot run.
@@ -184,6 +184,12 @@ fn setup(
             return Err(Failure::new(Verbatim(summary_text(&s)), 1));
         }
     };
+    if let Some(path) = &args.restart {
+        // Read and check the checkpoint here, before the ranks agree that they are ready: a
+        // checkpoint one rank cannot use must not leave the others waiting in an exchange.
+        // (The run restores it again: the same state.)
+        run::load_checkpoint(&mut prep, path).map_err(|e| Failure::new(e, 1))?;
+    }
     let h = prep.stepper.macro_step();
     let mut exchanges: Vec<Arc<MpiExchange>> = Vec::new();
     let pieces;

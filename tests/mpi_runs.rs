@@ -606,6 +606,30 @@ fn snapshots_on_2_and_3_ranks_are_pieces_whose_union_is_the_single_process_snaps
     assert!(out.join("facets_0000_r1.vtu").exists());
     assert!(!out.join("facets_0001.pvtu").exists());
     let ck = out.join("checkpoint.ldpmck");
+    // (A copy, restarted on one process: the series lists the earlier snapshot's .pvtu, then
+    // the single process's .vtu files, and the history is the straight run's.)
+    let plain = dir.join("restarted-plain");
+    std::fs::create_dir_all(&plain).unwrap();
+    for e in std::fs::read_dir(&out).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), plain.join(e.file_name())).unwrap();
+    }
+    let pc = plain.join("checkpoint.ldpmck");
+    let p = plain.to_str().unwrap();
+    single(
+        &["run", arg, "--out", p, "--restart", pc.to_str().unwrap()],
+        0,
+    );
+    let listed: Vec<String> = pvd(&plain.join("facets.pvd"))
+        .into_iter()
+        .map(|e| e.1)
+        .collect();
+    assert_eq!(
+        listed,
+        ["facets_0000.pvtu", "facets_0001.vtu", "facets_0002.vtu"],
+        "the restarted series"
+    );
+    assert!(std::fs::read_to_string(plain.join("history.csv")).unwrap() == history);
     ranks(
         2,
         &["run", arg, "--out", o, "--restart", ck.to_str().unwrap()],
@@ -620,6 +644,44 @@ fn snapshots_on_2_and_3_ranks_are_pieces_whose_union_is_the_single_process_snaps
         let b = std::fs::read(out.join(&name)).unwrap();
         assert!(a == b, "{name:?} differs after the restart");
     }
+}
+
+/// A checkpoint that cannot be used (here not one) is refused before the time loop on every
+/// rank: the single process's reason, printed once, exit 1.
+#[test]
+fn a_bad_checkpoint_is_refused_on_every_rank_with_one_message() {
+    let dir = scratch("bad-checkpoint");
+    let bad = dir.join("bad.ldpmck");
+    std::fs::write(&bad, b"not a checkpoint").unwrap();
+    let path = data("prism-crack-cd.ron");
+    let args = |out: &str| {
+        [
+            "run".to_string(),
+            path.display().to_string(),
+            "--out".into(),
+            dir.join(out).display().to_string(),
+            "--restart".into(),
+            bad.display().to_string(),
+        ]
+    };
+    let a1 = args("single");
+    let a1: Vec<&str> = a1.iter().map(|s| s.as_str()).collect();
+    let o = single(&a1, 1);
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    let at = stderr
+        .find("checkpoint ")
+        .unwrap_or_else(|| panic!("{stderr}"));
+    let reason = stderr[at..].lines().next().unwrap().to_string();
+    assert!(reason.contains("bad.ldpmck"), "{reason}");
+    let a2 = args("np2");
+    let a2: Vec<&str> = a2.iter().map(|s| s.as_str()).collect();
+    let o = ranks(2, &a2, 1);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        stderr.matches(&format!("error: {reason}")).count(),
+        1,
+        "{stderr}"
+    );
 }
 
 /// A scene error (here a field the scene format does not know) is the same on every rank: the

@@ -452,8 +452,9 @@ impl Snapshots {
     }
 
     /// The series of a restarted run: the snapshots at `times` were written (files
-    /// `particles_0000.vtu`... in `dir`); the `.pvd` files are rewritten to list exactly them
-    /// and the numbering continues after them.
+    /// `particles_0000.vtu`..., or a distributed run's `particles_0000.pvtu`..., in `dir`);
+    /// the `.pvd` files are rewritten to list exactly them (on a distributed run's rank 0:
+    /// `pieces`) and the numbering continues after them.
     #[allow(clippy::too_many_arguments)]
     pub fn resume(
         dir: &Path,
@@ -466,12 +467,21 @@ impl Snapshots {
         pieces: Option<Arc<Pieces>>,
     ) -> Result<Self, String> {
         // A distributed run's series lists the `.pvtu` files (rank 0 writes it).
-        let ext = if pieces.is_some() { "pvtu" } else { "vtu" };
         let writes = writes_series(&pieces);
         let mut enc = Self::encoder(dir, model, pieces);
+        // Each earlier snapshot as it was written: a `.pvtu` by a distributed run, else a
+        // `.vtu` (a restart may change the number of ranks).
+        let name = |series: &str, k: usize| {
+            let p = format!("{series}_{k:04}.pvtu");
+            if dir.join(&p).exists() {
+                p
+            } else {
+                format!("{series}_{k:04}.vtu")
+            }
+        };
         for (k, &t) in times.iter().enumerate().filter(|_| writes) {
-            enc.particles.add(t, &format!("particles_{k:04}.{ext}"))?;
-            enc.facets.add(t, &format!("facets_{k:04}.{ext}"))?;
+            enc.particles.add(t, &name("particles", k))?;
+            enc.facets.add(t, &name("facets", k))?;
         }
         if !times.is_empty() && writes {
             files.push(dir.join("particles.pvd").display().to_string());
