@@ -11,7 +11,13 @@
 //! one process, bit for bit, and history.csv (written by rank 0 alone) is the single-process
 //! file. The state is replicated (every rank holds the whole model): the memory of one rank is
 //! that of one process, and the bytes a rank receives per evaluation are the slot forces of
-//! the chunks it does not own.
+//! the chunks it does not own (and, for a law with a volumetric stress, their facets' A ℓ t_V).
+//!
+//! Only a chunk's owner keeps its facets' material history and tractions current: a checkpoint
+//! gathers them from the owners ([`ChunkExchange::gather_chunks`]), so rank 0 writes the
+//! single-process file, and a restart on any number of ranks reads it on every rank. Snapshots
+//! are parallel VTU: each rank writes the pieces of its chunks' facets and its particles
+//! ([`run::Pieces`]), rank 0 the `.pvtu` files and the series.
 //!
 //! Stops: a signal on any rank is agreed at the next force evaluation (its number rides with
 //! the exchange), so every rank ends at the same step boundary with status `interrupted`; a
@@ -28,6 +34,7 @@ use mpi::datatype::PartitionMut;
 use mpi::topology::{Communicator, SimpleCommunicator};
 use mpi::traits::*;
 use mpi::Count;
+use std::ops::Range;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicI32, Ordering};
 use std::sync::{Arc, Mutex};
@@ -55,6 +62,8 @@ pub struct RunArgs {
     pub restart: Option<PathBuf>,
     /// `--profile`.
     pub profile: bool,
+    /// `--stop-after`.
+    pub stop_after: Option<u64>,
 }
 
 /// `ldpm run` under an MPI launcher: `None` when the world has one rank (the caller runs the
@@ -134,22 +143,6 @@ fn report(
     }
 }
 
-/// Why a distributed run refuses a scene or an option (the same on every rank).
-fn refusal(args: &RunArgs, snapshots: usize, checkpoint_every: u64, size: usize) -> Option<String> {
-    let what = if args.restart.is_some() {
-        "--restart"
-    } else if snapshots > 0 {
-        "output.snapshots > 0 (parallel VTU is not built yet; set snapshots: 0)"
-    } else if checkpoint_every > 0 {
-        "output.checkpoint_every > 0 (set checkpoint_every: 0)"
-    } else {
-        return None;
-    };
-    Some(format!(
-        "a distributed run ({size} ranks) does not support {what}; run it on one rank for that"
-    ))
-}
-
 /// A failure's text printed as it is (a single process's summary text of a scene it cannot
 /// run), not as `error: …`.
 #[derive(Debug)]
@@ -165,6 +158,8 @@ impl std::fmt::Display for Verbatim {
 struct Ready {
     prep: crate::Prepared,
     exchanges: Vec<Arc<MpiExchange>>,
+    /// This rank's share of the snapshots.
+    pieces: Arc<run::Pieces>,
 }
 
 /// Load, check and partition the scene on this rank (every rank alike) and set the exchanges.
@@ -177,7 +172,7 @@ fn setup(
     size: usize,
 ) -> Result<Ready, Failure> {
     let signal = run::signals::install().map_err(|e| Failure::new(e, 2))?;
-    let prep = match crate::prepare(&args.scene, reg, exec) {
+    let mut prep = match crate::prepare(&args.scene, reg, exec) {
         Ok(p) => p,
         Err((status, m)) => {
             // What a single process says and writes for a scene it cannot run.
@@ -189,12 +184,15 @@ fn setup(
             return Err(Failure::new(Verbatim(summary_text(&s)), 1));
         }
     };
-    let out = &prep.scene.file.output;
-    if let Some(why) = refusal(args, out.snapshots, out.checkpoint_every, size) {
-        return Err(Failure::new(why, 1));
+    if let Some(path) = &args.restart {
+        // Read and check the checkpoint here, before the ranks agree that they are ready: a
+        // checkpoint one rank cannot use must not leave the others waiting in an exchange.
+        // (The run restores it again: the same state.)
+        run::load_checkpoint(&mut prep, path).map_err(|e| Failure::new(e, 1))?;
     }
     let h = prep.stepper.macro_step();
     let mut exchanges: Vec<Arc<MpiExchange>> = Vec::new();
+    let pieces;
     {
         let parts = prep.stepper.parts();
         let levels: Vec<LevelView<'_>> = parts
@@ -209,14 +207,25 @@ fn setup(
                 100.0 * d.imbalance()
             );
         }
-        if size > 1 && parts.iter().any(|p| p.domain.has_volumetric_stress()) {
-            return Err(Failure::new(
-                "a distributed run cannot take a law with a volumetric stress (Polymer) yet: \
-                 its tet forces need every facet's t_V, which the ranks do not exchange; run it \
-                 on one rank",
-                1,
-            ));
+        // The snapshot pieces: the facets of this rank's chunks, the particles it owns.
+        let mut facets = Vec::new();
+        for ((p, owners), ranges) in parts.iter().zip(&d.chunk_owner).zip(&d.chunk_facets) {
+            for (&o, r) in owners.iter().zip(ranges) {
+                if o as usize == rank {
+                    facets.extend(r.clone().map(|k| p.domain.facets.model_id[k]));
+                }
+            }
         }
+        facets.sort_unstable();
+        let particles = (0..d.particle_owner.len() as u32)
+            .filter(|&i| d.particle_owner[i as usize] as usize == rank)
+            .collect();
+        pieces = Arc::new(run::Pieces {
+            rank,
+            ranks: size,
+            facets,
+            particles,
+        });
         for (p, owners) in parts.iter().zip(&d.chunk_owner) {
             let x = Arc::new(MpiExchange::new(
                 world, rank, size, p.domain, owners, signal,
@@ -227,7 +236,11 @@ fn setup(
             }
         }
     }
-    Ok(Ready { prep, exchanges })
+    Ok(Ready {
+        prep,
+        exchanges,
+        pieces,
+    })
 }
 
 /// Run the prepared scene (a collective: every rank runs the same time loop).
@@ -238,15 +251,20 @@ fn distributed(
     rank: usize,
     ready: Ready,
 ) -> Result<(), Failure> {
-    let Ready { prep, exchanges } = ready;
+    let Ready {
+        prep,
+        exchanges,
+        pieces,
+    } = ready;
     let opts = RunOptions {
         out_dir: args.out.clone(),
         progress: rank == 0,
         no_files: rank != 0,
         interrupt: Some(&AGREED),
-        no_checkpoint: Some(
-            "a distributed run writes none (each rank holds the material history of its own facets)",
-        ),
+        restart: args.restart.clone(),
+        stop_after: args.stop_after,
+        checkpoint_collective: true,
+        pieces: Some(pieces),
         ..Default::default()
     };
     let s = run::run(prep, &opts, exec);
@@ -274,6 +292,12 @@ fn distributed(
         _ => 1,
     };
     if rank != 0 {
+        if s.status == Status::Error {
+            // An output error of this rank alone (a snapshot piece): the others are still
+            // stepping.
+            eprintln!("error: rank {rank}: {}", s.message);
+            world.abort(i32::from(code));
+        }
         return if code == 0 {
             Ok(())
         } else {
@@ -343,6 +367,11 @@ struct MpiExchange {
     chunks: Vec<Vec<usize>>,
     /// The force values each rank sends (boundary slots and interior particles' sums).
     plan: ForcePlan,
+    /// Per chunk: its facets' A ℓ t_V in the domain's buffer (empty without a volumetric
+    /// stress: [`ldpm_engine::model::Domain::chunk_tv_spans`]).
+    tv_spans: Vec<Range<usize>>,
+    /// Per rank: A ℓ t_V values of its chunks (sent with the slot forces).
+    tv_len: Vec<usize>,
     /// This rank's signal flag.
     signal: &'static AtomicI32,
     inner: Mutex<Inner>,
@@ -362,11 +391,21 @@ impl MpiExchange {
         for (c, &o) in owners.iter().enumerate() {
             chunks[o as usize].push(c);
         }
-        let total = (0..size).map(|r| plan.len(r)).sum::<usize>() + owners.len() + size;
+        let tv_spans = domain.chunk_tv_spans();
+        let tv_len: Vec<usize> = chunks
+            .iter()
+            .map(|cs| cs.iter().map(|&c| tv_spans[c].len()).sum())
+            .collect();
+        let total = (0..size).map(|r| plan.len(r)).sum::<usize>()
+            + tv_len.iter().sum::<usize>()
+            + owners.len()
+            + size;
         MpiExchange {
             rank,
             owned: owners.iter().map(|&o| o as usize == rank).collect(),
             plan,
+            tv_spans,
+            tv_len,
             signal,
             inner: Mutex::new(Inner {
                 comm: world.duplicate(),
@@ -386,7 +425,13 @@ impl ChunkExchange for MpiExchange {
         self.owned[chunk]
     }
 
-    fn exchange(&self, slot_forces: Option<&mut [f64]>, energy: &mut [f64], with_energy: bool) {
+    fn exchange(
+        &self,
+        slot_forces: Option<&mut [f64]>,
+        facet_tv: &mut [f64],
+        energy: &mut [f64],
+        with_energy: bool,
+    ) {
         let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let Inner {
             comm,
@@ -398,10 +443,17 @@ impl ChunkExchange for MpiExchange {
         } = &mut *guard;
         let clock = std::time::Instant::now();
         let forces = slot_forces.is_some();
+        // The A ℓ t_V of the facets with a volumetric stress ride with the forces.
+        let tv = forces && !facet_tv.is_empty();
         send.clear();
         let mine = &self.chunks[self.rank];
         if let Some(sf) = &slot_forces {
             self.plan.pack(self.rank, sf, send);
+        }
+        if tv {
+            for &c in mine {
+                send.extend_from_slice(&facet_tv[self.tv_spans[c].clone()]);
+            }
         }
         if with_energy {
             send.extend(mine.iter().map(|&c| energy[c]));
@@ -410,6 +462,7 @@ impl ChunkExchange for MpiExchange {
         let mut at = 0;
         for (r, cs) in self.chunks.iter().enumerate() {
             let n = if forces { self.plan.len(r) } else { 0 }
+                + if tv { self.tv_len[r] } else { 0 }
                 + if with_energy { cs.len() } else { 0 }
                 + 1;
             counts[r] = n as Count;
@@ -430,6 +483,14 @@ impl ChunkExchange for MpiExchange {
                     self.plan.unpack(r, &recv[pos..pos + n], sf);
                     pos += n;
                 }
+                if tv {
+                    for &c in cs {
+                        let span = self.tv_spans[c].clone();
+                        let n = span.len();
+                        facet_tv[span].copy_from_slice(&recv[pos..pos + n]);
+                        pos += n;
+                    }
+                }
                 if with_energy {
                     for &c in cs {
                         energy[c] = recv[pos];
@@ -448,5 +509,47 @@ impl ChunkExchange for MpiExchange {
         stats.sent += send.len() as u64;
         stats.received += (at - send.len()) as u64;
         stats.seconds += clock.elapsed().as_secs_f64();
+    }
+
+    /// One `MPI_Allgatherv` of every rank's chunks' values, in rank order, each rank's chunks
+    /// ascending (a fixed order); then every chunk's span of `data` is its owner's.
+    fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
+        let guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let mine = &self.chunks[self.rank];
+        let send: Vec<f64> = mine
+            .iter()
+            .flat_map(|&c| data[spans[c].clone()].iter().copied())
+            .collect();
+        let count = |n: usize| {
+            Count::try_from(n).expect("a checkpoint gathers at most 2^31 - 1 values of a domain")
+        };
+        let lens: Vec<usize> = self
+            .chunks
+            .iter()
+            .map(|cs| cs.iter().map(|&c| spans[c].len()).sum())
+            .collect();
+        let counts: Vec<Count> = lens.iter().map(|&n| count(n)).collect();
+        let mut displs = Vec::with_capacity(lens.len());
+        let mut at = 0;
+        for &n in &lens {
+            displs.push(count(at));
+            at += n;
+        }
+        let mut recv = vec![0.0; at];
+        {
+            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+            guard.comm.all_gather_varcount_into(&send[..], &mut part);
+        }
+        for (r, cs) in self.chunks.iter().enumerate() {
+            if r == self.rank {
+                continue;
+            }
+            let mut pos = displs[r] as usize;
+            for &c in cs {
+                let n = spans[c].len();
+                data[spans[c].clone()].copy_from_slice(&recv[pos..pos + n]);
+                pos += n;
+            }
+        }
     }
 }
