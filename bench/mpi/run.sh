@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # MPI benchmark (issue 14): time per step of the 10^5-particle LDPM box (bench/mpi/box-1e5.ron,
 # 20 CD steps of DamageLattice on 6.7e6 facets) on 1 rank x 1 thread, 1 rank x 2 threads and
-# 2 ranks x 1 thread; median of REPEAT runs (default 3) of the time loop's wall time (the
+# 2 ranks x 1 thread (and CONFIGS="1x1 2x1" for a subset); median of REPEAT runs (default 3) of the time loop's wall time (the
 # summary's wall_s, mesh generation and set-up excluded) and rank 0's CPU time in it (cpu_s: on
 # a machine shared with other work the wall time of 2 ranks waits for CPU), with the load. Needs the
 # feature build: cargo build --release --features mpi. Run from the project root.
@@ -15,17 +15,19 @@ export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 per_step() { python3 -c 'import json,sys; s=json.load(open(sys.argv[1])); print(s[sys.argv[2]]/s["steps"])' "$1" "$2"; }
 median() { python3 -c 'import sys,statistics; v=[float(x) for x in sys.argv[1:]]; print("%.4f (%s)" % (statistics.median(v), ", ".join("%.4f" % x for x in v)))' "$@"; }
 echo "load at start: $(uptime)"
-for config in "1x1" "1x2" "2x1"; do
+for config in ${CONFIGS:-1x1 1x2 2x1}; do
   ranks=${config%x*}; threads=${config#*x}
   times=(); cpus=()
   for k in $(seq "$repeat"); do
     out="$tmp/$config-$k"
+    # /usr/bin/time -f: each process's peak resident memory (every rank holds the whole model).
     if [ "$ranks" = 1 ]; then
-      "$bin" --threads "$threads" run "$scene" --out "$out" --summary "$out.json" >/dev/null 2>"$out.err"
+      /usr/bin/time -f "peak RSS %M kB" "$bin" --threads "$threads" run "$scene" --out "$out" --summary "$out.json" >/dev/null 2>"$out.err"
     else
-      mpirun --oversubscribe -np "$ranks" "$bin" --threads "$threads" run "$scene" --out "$out" --summary "$out.json" >/dev/null 2>"$out.err"
+      mpirun --oversubscribe -np "$ranks" /usr/bin/time -f "peak RSS %M kB" "$bin" --threads "$threads" run "$scene" --out "$out" --summary "$out.json" >/dev/null 2>"$out.err"
       grep '^distributed' "$out.err" | sed "s/^/  run $k: /"
     fi
+    if [ "$k" = 1 ]; then grep '^peak RSS' "$out.err" | sed "s/^/  run $k: /" || true; fi
     times+=("$(per_step "$out.json" wall_s)"); cpus+=("$(per_step "$out.json" cpu_s)")
     cmp -s "$tmp/1x1-1/history.csv" "$out/history.csv" || echo "  run $k: history differs from 1x1!"
   done
