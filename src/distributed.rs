@@ -86,21 +86,33 @@ pub fn run(args: &RunArgs, reg: &Registry, exec: &Exec) -> Option<Result<(), Fai
         )));
     }
     let rank = world.rank() as usize;
-    let ready = setup(args, reg, exec, &world, rank, size);
-    // Agree that every rank is ready before any enters the time loop's collectives: a failure
-    // on some ranks only (a file one of them cannot read) must not leave the others waiting in
-    // an exchange.
+    let loaded = load(args, reg, exec, rank);
+    // Agree that every rank has loaded the scene (and checkpoint) before any enters a
+    // collective (the exchanges' communicators, the time loop): a failure on some ranks only
+    // (a file one of them cannot read) must not leave the others waiting.
     let mut failed = vec![0u8; size];
-    world.all_gather_into(&u8::from(ready.is_err()), &mut failed[..]);
-    let r = match ready {
+    world.all_gather_into(&u8::from(loaded.is_err()), &mut failed[..]);
+    let r = match loaded {
         Err(f) => Err(f),
         Ok(_) if failed.contains(&1) => Err(Failure {
             error: None,
             code: 1,
         }),
-        Ok(ready) => distributed(args, exec, &world, rank, ready),
+        Ok((prep, signal)) => {
+            let ready = distribute(prep, signal, &world, rank, size);
+            distributed(args, exec, &world, rank, ready)
+        }
     };
     Some(report(&world, rank, size, r, universe))
+}
+
+/// The [`RunOptions::on_output_error`] of a distributed run: an output of this rank failed
+/// (a file not written), which the other ranks cannot see — they would wait for this one in
+/// the next exchange — so report it and end the job.
+fn abort_on_output_error(message: &str) {
+    let world = SimpleCommunicator::world();
+    eprintln!("error: rank {}: {message}", world.rank());
+    world.abort(1);
 }
 
 /// End a distributed run on every rank: the first rank with an error message prints it (rank 0
@@ -162,34 +174,46 @@ struct Ready {
     pieces: Arc<run::Pieces>,
 }
 
-/// Load, check and partition the scene on this rank (every rank alike) and set the exchanges.
-fn setup(
+/// What a single process says and writes (its summary text, and the `--summary` file on rank
+/// 0) for a scene or checkpoint it cannot run: the failure of every rank alike.
+fn cannot_run(args: &RunArgs, rank: usize, status: Status, message: String) -> Failure {
+    let s = ldpm_engine::run::Summary::failed(&args.scene.display().to_string(), status, message);
+    if let Some(path) = args.summary.as_ref().filter(|_| rank == 0) {
+        let text = serde_json::to_string_pretty(&s).expect("summary serialises");
+        let _ = ldpm_engine::output::write_atomic(path, text.as_bytes());
+    }
+    Failure::new(Verbatim(summary_text(&s)), 1)
+}
+
+/// Load and check the scene (and the checkpoint of a restart) on this rank; no collective.
+fn load(
     args: &RunArgs,
     reg: &Registry,
     exec: &Exec,
-    world: &SimpleCommunicator,
     rank: usize,
-    size: usize,
-) -> Result<Ready, Failure> {
+) -> Result<(crate::Prepared, &'static AtomicI32), Failure> {
     let signal = run::signals::install().map_err(|e| Failure::new(e, 2))?;
-    let mut prep = match crate::prepare(&args.scene, reg, exec) {
-        Ok(p) => p,
-        Err((status, m)) => {
-            // What a single process says and writes for a scene it cannot run.
-            let s = ldpm_engine::run::Summary::failed(&args.scene.display().to_string(), status, m);
-            if let Some(path) = args.summary.as_ref().filter(|_| rank == 0) {
-                let text = serde_json::to_string_pretty(&s).expect("summary serialises");
-                let _ = ldpm_engine::output::write_atomic(path, text.as_bytes());
-            }
-            return Err(Failure::new(Verbatim(summary_text(&s)), 1));
-        }
-    };
+    let mut prep = crate::prepare(&args.scene, reg, exec)
+        .map_err(|(status, m)| cannot_run(args, rank, status, m))?;
     if let Some(path) = &args.restart {
         // Read and check the checkpoint here, before the ranks agree that they are ready: a
         // checkpoint one rank cannot use must not leave the others waiting in an exchange.
         // (The run restores it again: the same state.)
-        run::load_checkpoint(&mut prep, path).map_err(|e| Failure::new(e, 1))?;
+        run::load_checkpoint(&mut prep, path)
+            .map_err(|e| cannot_run(args, rank, Status::Error, e.to_string()))?;
     }
+    Ok((prep, signal))
+}
+
+/// Partition the loaded scene (every rank alike) and set the exchanges: a collective (each
+/// exchange duplicates the world communicator).
+fn distribute(
+    prep: crate::Prepared,
+    signal: &'static AtomicI32,
+    world: &SimpleCommunicator,
+    rank: usize,
+    size: usize,
+) -> Ready {
     let h = prep.stepper.macro_step();
     let mut exchanges: Vec<Arc<MpiExchange>> = Vec::new();
     let pieces;
@@ -206,6 +230,14 @@ fn setup(
                 d.work,
                 100.0 * d.imbalance()
             );
+            let idle: Vec<usize> = (0..size).filter(|&r| d.work[r] == 0).collect();
+            if !idle.is_empty() {
+                let chunks: usize = d.chunk_owner.iter().map(Vec::len).sum();
+                eprintln!(
+                    "note: ranks {idle:?} own no assembly chunk ({chunks} chunks for {size} ranks): \
+                     they compute nothing and their snapshot pieces are empty; fewer ranks would do"
+                );
+            }
         }
         // The snapshot pieces: the facets of this rank's chunks, the particles it owns.
         let mut facets = Vec::new();
@@ -231,16 +263,17 @@ fn setup(
                 world, rank, size, p.domain, owners, signal,
             ));
             exchanges.push(x.clone());
-            if p.domain.set_exchange(x).is_err() {
-                return Err(Failure::new("a part's domain was distributed twice", 2));
-            }
+            assert!(
+                p.domain.set_exchange(x).is_ok(),
+                "a freshly prepared part's domain has no exchange yet"
+            );
         }
     }
-    Ok(Ready {
+    Ready {
         prep,
         exchanges,
         pieces,
-    })
+    }
 }
 
 /// Run the prepared scene (a collective: every rank runs the same time loop).
@@ -265,10 +298,12 @@ fn distributed(
         stop_after: args.stop_after,
         checkpoint_collective: true,
         pieces: Some(pieces),
+        on_output_error: Some(abort_on_output_error),
         ..Default::default()
     };
     let s = run::run(prep, &opts, exec);
-    if rank == 0 && s.steps > 0 {
+    let taken = s.steps.saturating_sub(s.restarted_from_step);
+    if rank == 0 && taken > 0 {
         // Rank 0's exchanges (every rank receives about as much).
         let mut t = ExchangeStats::default();
         for x in &exchanges {
@@ -280,10 +315,10 @@ fn distributed(
         }
         eprintln!(
             "distributed: rank 0 per macro step: {:.1} exchanges, {} bytes sent, {} bytes received, {:.3e} s in them",
-            t.calls as f64 / s.steps as f64,
-            8 * t.sent / s.steps,
-            8 * t.received / s.steps,
-            t.seconds / s.steps as f64
+            t.calls as f64 / taken as f64,
+            8 * t.sent / taken,
+            8 * t.received / taken,
+            t.seconds / taken as f64
         );
     }
     let code = match s.status {
@@ -353,9 +388,16 @@ struct ExchangeStats {
     seconds: f64,
 }
 
+/// Held around every MPI call of the exchanges (all domains' alike): at thread level
+/// Serialized no two MPI calls may run at once, and two parts' domains could otherwise call
+/// from two threads.
+static MPI_CALLS: Mutex<()> = Mutex::new(());
+
 // SAFETY: MPI runs at thread level Serialized (checked in `run`): calls may come from any
-// thread as long as no two are concurrent, which the mutex around `Inner` guarantees; the
-// communicator handle is only used under it.
+// thread as long as no two are concurrent. Every call of an exchange is made holding
+// `MPI_CALLS` (and the communicator handle is only used under its `Inner` mutex); the calls
+// outside the exchanges (`run`, `report`, aborts) are made on the main thread while no force
+// evaluation runs.
 unsafe impl Send for Inner {}
 
 /// [`ChunkExchange`] over MPI: one `MPI_Allgatherv` per force evaluation or stored-energy pass.
@@ -432,6 +474,7 @@ impl ChunkExchange for MpiExchange {
         energy: &mut [f64],
         with_energy: bool,
     ) {
+        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
         let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let Inner {
             comm,
@@ -465,8 +508,8 @@ impl ChunkExchange for MpiExchange {
                 + if tv { self.tv_len[r] } else { 0 }
                 + if with_energy { cs.len() } else { 0 }
                 + 1;
-            counts[r] = n as Count;
-            displs[r] = at as Count;
+            counts[r] = Count::try_from(n).expect("an exchange sends at most 2^31 - 1 values");
+            displs[r] = Count::try_from(at).expect("an exchange moves at most 2^31 - 1 values");
             at += n;
         }
         {
@@ -511,9 +554,11 @@ impl ChunkExchange for MpiExchange {
         stats.seconds += clock.elapsed().as_secs_f64();
     }
 
-    /// One `MPI_Allgatherv` of every rank's chunks' values, in rank order, each rank's chunks
-    /// ascending (a fixed order); then every chunk's span of `data` is its owner's.
+    /// One `MPI_Gatherv` to rank 0 of every rank's chunks' values, in rank order, each rank's
+    /// chunks ascending (a fixed order); then every chunk's span of rank 0's `data` is its
+    /// owner's (only rank 0 writes the checkpoint, so only it receives).
     fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
+        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
         let guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let mine = &self.chunks[self.rank];
         let send: Vec<f64> = mine
@@ -535,10 +580,15 @@ impl ChunkExchange for MpiExchange {
             displs.push(count(at));
             at += n;
         }
+        let root = guard.comm.process_at_rank(0);
+        if self.rank != 0 {
+            root.gather_varcount_into(&send[..]);
+            return;
+        }
         let mut recv = vec![0.0; at];
         {
             let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
-            guard.comm.all_gather_varcount_into(&send[..], &mut part);
+            root.gather_varcount_into_root(&send[..], &mut part);
         }
         for (r, cs) in self.chunks.iter().enumerate() {
             if r == self.rank {

@@ -265,7 +265,12 @@ fn boundary_slots_and_interior_sums_give_the_one_domain_forces_bit_for_bit() {
     let model = &scene.model;
     let mut reference = Domain::whole(model);
     let u = cracking_field(&reference);
+    // Every domain first evaluates a half-way field on its own, so that the slots of the
+    // chunks a rank does not own hold stale forces when it exchanges (what `unpack` must
+    // overwrite or zero), and the material history is the reference's.
+    let half: Vec<f64> = u.iter().map(|x| 0.5 * x).collect();
     let mut fr = vec![0.0; u.len()];
+    reference.internal_forces(&half, 1e-7, &mut fr);
     reference.internal_forces(&u, 1e-7, &mut fr);
     assert!(fr.iter().any(|&f| f != 0.0));
     let bits = |f: &[f64]| f.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
@@ -290,6 +295,7 @@ fn boundary_slots_and_interior_sums_give_the_one_domain_forces_bit_for_bit() {
             let mut forces = vec![0.0; u.len()];
             for r in (0..ranks).filter(|&r| r != last).chain([last]) {
                 let mut dom = Domain::whole(model);
+                dom.internal_forces(&half, 1e-7, &mut forces);
                 let x = PlanRank {
                     rank: r,
                     owners: owners.clone(),

@@ -141,6 +141,14 @@ fn cracking_prism_gravouil_combescure_identical_on_1_2_3_ranks() {
     assert!(last(&h, "dissipated") > 6.79e-3, "{h}");
 }
 
+/// PrakashHjelmstad on the cracking prism: its chord iterations roll back and redo the
+/// material history of cracking facets, on the rank that owns them.
+#[test]
+fn cracking_prism_prakash_hjelmstad_identical_on_1_2_3_ranks() {
+    let h = identical_on_1_2_3_ranks("prism-crack-ph.ron");
+    assert!(last(&h, "dissipated") > 6.79e-3, "{h}");
+}
+
 /// Polymer (a law with a volumetric stress): its tet forces need the A ℓ t_V of every facet,
 /// which the ranks exchange with the slot forces; the Elastic caps' chunks send none.
 #[test]
@@ -218,7 +226,9 @@ fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
     let path = data(scene);
     let half = dir.join("half1");
     let o = run(0, &path, &half, &stop, 128);
-    let msg = format!("interrupted by the requested stop (RunOptions::stop_after) after step {k}");
+    let msg = format!(
+        "interrupted by the requested stop (--stop-after, RunOptions::stop_after) after step {k}"
+    );
     assert!(
         String::from_utf8_lossy(&o.stderr).contains(&msg),
         "{}",
@@ -668,20 +678,145 @@ fn a_bad_checkpoint_is_refused_on_every_rank_with_one_message() {
     let a1: Vec<&str> = a1.iter().map(|s| s.as_str()).collect();
     let o = single(&a1, 1);
     let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
-    let at = stderr
-        .find("checkpoint ")
-        .unwrap_or_else(|| panic!("{stderr}"));
-    let reason = stderr[at..].lines().next().unwrap().to_string();
+    let reason = stderr
+        .lines()
+        .find(|l| l.starts_with("status: Error — checkpoint "))
+        .unwrap_or_else(|| panic!("{stderr}"))
+        .to_string();
     assert!(reason.contains("bad.ldpmck"), "{reason}");
     let a2 = args("np2");
     let a2: Vec<&str> = a2.iter().map(|s| s.as_str()).collect();
     let o = ranks(2, &a2, 1);
     let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(stderr.matches(&reason).count(), 1, "{stderr}");
+    assert_eq!(stderr.matches("status: ").count(), 1, "{stderr}");
+}
+
+/// `mpirun` of two programs (MPMD: `-np 1 A : -np 1 B`), one rank each, under a timeout: a
+/// failure on one rank only must end the job, never hang it. Returns the output.
+fn two_programs(a: &[&str], b: &[&str], timeout: Duration) -> Output {
+    let mut c = mpirun(1, a);
+    c.arg(":").args(["-np", "1", LDPM]).args(b);
+    within(c, timeout)
+}
+
+/// The output of `c`, which must end within `timeout` (else the test fails: a hung job).
+fn within(mut c: Command, timeout: Duration) -> Output {
+    let mut child = c
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > timeout {
+            let _ = child.kill();
+            let o = child.wait_with_output().unwrap();
+            panic!("the job hung for {timeout:?}: {}", text(&o));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// A restart whose checkpoint only rank 1 cannot read (rank 0's is good): the job ends (no
+/// rank waits for the other in a collective) with exit 1 and rank 1's single-process text,
+/// once.
+#[test]
+fn a_checkpoint_bad_on_one_rank_only_ends_the_job_with_its_message() {
+    let dir = scratch("bad-checkpoint-one-rank");
+    let scene = data("prism-crack-cd.ron");
+    let scene = scene.to_str().unwrap();
+    let first = dir.join("first");
+    single(
+        &[
+            "run",
+            scene,
+            "--out",
+            first.to_str().unwrap(),
+            "--stop-after",
+            "100",
+        ],
+        128,
+    );
+    let good = first.join("checkpoint.ldpmck");
+    let bad = dir.join("bad.ldpmck");
+    std::fs::write(&bad, b"not a checkpoint").unwrap();
+    let out = dir.join("o");
+    let run = |ck: &Path| {
+        [
+            "run".to_string(),
+            scene.to_string(),
+            "--out".into(),
+            out.display().to_string(),
+            "--restart".into(),
+            ck.display().to_string(),
+        ]
+    };
+    let (a, b) = (run(&good), run(&bad));
+    let a: Vec<&str> = a.iter().map(|s| s.as_str()).collect();
+    let b: Vec<&str> = b.iter().map(|s| s.as_str()).collect();
+    let o = two_programs(&a, &b, Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(
-        stderr.matches(&format!("error: {reason}")).count(),
+        stderr
+            .matches("rank 1: status: Error — checkpoint ")
+            .count(),
         1,
         "{stderr}"
     );
+    assert!(stderr.contains("bad.ldpmck"), "{stderr}");
+    assert_eq!(stderr.matches("status: ").count(), 1, "{stderr}");
+}
+
+/// A snapshot piece that only rank 1 cannot write (a folder in its place, rank 1 running in a
+/// folder of its own): rank 1 reports the failed file and the job ends — under CD and under GC
+/// (whose levels exchange on communicators of their own), where a rank leaving the time loop
+/// alone would leave the other waiting.
+#[test]
+fn an_output_error_on_one_rank_only_ends_the_job_with_its_message() {
+    for scene in ["prism-crack-cd.ron", "prism-crack-gc.ron"] {
+        let dir = scratch(&format!("output-error-{scene}"));
+        let text = std::fs::read_to_string(data(scene))
+            .unwrap()
+            .replace("history_every: 10", "history_every: 1000, snapshots: 3");
+        assert!(text.contains("snapshots: 3"), "{scene}");
+        let (wa, wb) = (dir.join("a"), dir.join("b"));
+        for w in [&wa, &wb] {
+            std::fs::create_dir_all(w.join("out")).unwrap();
+            std::fs::write(w.join("snap.ron"), &text).unwrap();
+        }
+        std::fs::create_dir_all(wb.join("out/facets_0001_r1.vtu")).unwrap();
+        let args = |w: &Path| {
+            [
+                "-wdir".to_string(),
+                w.display().to_string(),
+                LDPM.to_string(),
+                "run".into(),
+                "snap.ron".into(),
+                "--out".into(),
+                "out".into(),
+            ]
+        };
+        let mut c = Command::new("mpirun");
+        c.args(["--oversubscribe", "-np", "1"])
+            .args(args(&wa))
+            .args([":", "-np", "1"])
+            .args(args(&wb))
+            .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+            .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+            .stdin(Stdio::null());
+        let o = within(c, Duration::from_secs(60));
+        assert_ne!(o.status.code(), Some(0), "{scene}: {}", self::text(&o));
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(
+            stderr.matches("error: rank 1: ").count(),
+            1,
+            "{scene}: {stderr}"
+        );
+        assert!(stderr.contains("facets_0001_r1.vtu"), "{scene}: {stderr}");
+    }
 }
 
 /// A scene error (here a field the scene format does not know) is the same on every rank: the

@@ -113,7 +113,7 @@ fn restart_is_bit_for_bit(name: &str, integrator: &str, splitter: &str, duration
     assert_eq!(stopped.checkpoint, ck.display().to_string());
     assert!(
         stopped.message.starts_with(&format!(
-            "interrupted by the requested stop (RunOptions::stop_after) after step {k} of {n}"
+            "interrupted by the requested stop (--stop-after, RunOptions::stop_after) after step {k} of {n}"
         )),
         "{}",
         stopped.message

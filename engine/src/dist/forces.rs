@@ -84,19 +84,9 @@ impl ForcePlan {
         (self.slots[rank].len() + self.sum_offsets[rank].len() - 1) * self.ndof
     }
 
-    /// Whether `rank` sends nothing.
-    pub fn is_empty(&self, rank: usize) -> bool {
-        self.len(rank) == 0
-    }
-
     /// Interior particles of `rank` (whose finished sums it sends).
     pub fn interior(&self, rank: usize) -> usize {
         self.sum_offsets[rank].len() - 1
-    }
-
-    /// Boundary slots `rank` sends.
-    pub fn boundary_slots(&self, rank: usize) -> usize {
-        self.slots[rank].len()
     }
 
     /// Append what `rank` sends, from its slot forces `slot_f` (the assembly's buffer after

@@ -63,8 +63,10 @@ pub trait ChunkExchange: Send + Sync {
     /// chunk c's values are `data[spans[c]]` (spans ascending and disjoint, one per chunk,
     /// e.g. [`Domain::chunk_history_spans`]), current only on the chunk's owner. A collective
     /// (every rank calls it at the same point with the same spans), used when a checkpoint
-    /// is written: afterwards `data` holds every chunk's values on every rank, the
-    /// single-process array. The default does nothing (a process that owns every chunk).
+    /// is written: afterwards `data` holds every chunk's values on the rank that writes it
+    /// (rank 0), the single-process array; another rank's `data` may keep stale values of
+    /// the chunks it does not own. The default does nothing (a process that owns every
+    /// chunk).
     fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
         let _ = (data, spans);
     }

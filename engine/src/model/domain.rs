@@ -302,8 +302,8 @@ impl Domain {
     /// The facet state a checkpoint holds ([`crate::checkpoint::save_domain`]): the
     /// material history and the tractions `sigma` (3 values per facet), of every chunk — in
     /// a distributed run gathered from the chunks' owners
-    /// ([`crate::dist::ChunkExchange::gather_chunks`], a collective), so that every rank has
-    /// the single-process arrays.
+    /// ([`crate::dist::ChunkExchange::gather_chunks`], a collective), so that the rank that
+    /// writes the checkpoint (rank 0) has the single-process arrays.
     pub fn facet_state(&self) -> (Vec<f64>, Vec<f64>) {
         let mut history = self.history.clone();
         let mut sigma: Vec<f64> = self.sigma.iter().flatten().copied().collect();

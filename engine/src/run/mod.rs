@@ -85,6 +85,12 @@ pub struct RunOptions {
     /// A distributed run's share of the VTU snapshots ([`Pieces`]): this rank
     /// writes its pieces (also when `no_files`), rank 0 the `.pvtu` files and the series.
     pub pieces: Option<Arc<snapshots::Pieces>>,
+    /// Called with the message when an output of this process fails (a file not written:
+    /// history, snapshot, checkpoint, the output folder), before the run goes on to end. A
+    /// distributed run's rank passes one that reports and aborts the job: the other ranks
+    /// cannot see this rank's failure and would wait for it in the next exchange. `None`: the
+    /// run ends with status `error` as usual.
+    pub on_output_error: Option<fn(&str)>,
 }
 
 /// One part of a stepper with its step checked against its guaranteed stable step.
@@ -561,6 +567,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
     ) {
         Ok(s) => s,
         Err(e) => {
+            output_failed(opts, &Some((Status::Error, e.clone())));
             summary.status = Status::Error;
             summary.message = e;
             return summary;
@@ -583,6 +590,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             rec.record(0, 0.0, &*stepper, &Totals::of(&stepper.parts()), 0.0),
             &mut stopped,
         );
+        output_failed(opts, &stopped);
     }
     let checkpoint = |step: u64,
                       stepper: &dyn Stepper,
@@ -631,7 +639,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             break;
         }
         if opts.stop_after.is_some_and(|k| step >= k) {
-            cause = Some("the requested stop (RunOptions::stop_after)".into());
+            cause = Some("the requested stop (--stop-after, RunOptions::stop_after)".into());
             break;
         }
         // A step whose state is recorded computes its stored energy with its forces.
@@ -675,6 +683,9 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             io(r, &mut stopped);
             times.checkpoints += clock.elapsed().as_secs_f64();
         }
+        // In the loop, `error` is an output's failure (the health checks have statuses of
+        // their own).
+        output_failed(opts, &stopped);
         progress.tick(step, t);
     }
     if let Some(name) = cause {
@@ -718,6 +729,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
                 Some((_, m)) => (Status::Error, format!("{e}; {m}")),
                 None => (Status::Error, e),
             });
+            output_failed(opts, &stopped);
         }
         times.snapshots += clock.elapsed().as_secs_f64();
     }
@@ -834,6 +846,14 @@ fn open_outputs(
         })
     };
     Ok((Some(lock), snaps))
+}
+
+/// Tell [`RunOptions::on_output_error`] about a failed output (`stopped` with status
+/// `error`), if the caller asked.
+fn output_failed(opts: &RunOptions, stopped: &Option<(Status, String)>) {
+    if let (Some(hook), Some((Status::Error, m))) = (opts.on_output_error, stopped) {
+        hook(m);
+    }
 }
 
 /// An output error stops the run.

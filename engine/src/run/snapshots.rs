@@ -103,9 +103,10 @@ impl Pieces {
     }
 }
 
-/// Remove the snapshot files ([`snapshot_file`]) of an earlier run from `dir`, keeping the
-/// `.vtu` files numbered below `keep` (a restart's) and the `.pvd` files when `keep > 0`; a
-/// note saying how many were removed, if any. Other files are never touched.
+/// Remove the snapshot files ([`snapshot_file`]: `.vtu`, a distributed run's `.pvtu` and
+/// `_rR.vtu` pieces, `.pvd`) of an earlier run from `dir`, keeping the snapshots numbered
+/// below `keep` (a restart's) and the `.pvd` files when `keep > 0`; a note saying how many
+/// were removed, if any. Other files are never touched.
 pub(crate) fn remove_stale(dir: &Path, keep: usize) -> Result<Option<String>, String> {
     let entries =
         std::fs::read_dir(dir).map_err(|e| format!("{}: cannot list: {e}", dir.display()))?;
@@ -128,7 +129,7 @@ pub(crate) fn remove_stale(dir: &Path, keep: usize) -> Result<Option<String>, St
     }
     Ok((removed > 0).then(|| {
         format!(
-            "removed {removed} snapshot file(s) of an earlier run from {} (particles_NNNN.vtu, facets_NNNN.vtu, *.pvd)",
+            "removed {removed} snapshot file(s) of an earlier run from {} (particles_NNNN.vtu, facets_NNNN.vtu, their .pvtu and _rR.vtu pieces, *.pvd)",
             dir.display()
         )
     }))
