@@ -185,3 +185,51 @@ fn dogbone_levels_weighted_by_their_evaluations_per_coarse_step() {
         );
     }
 }
+
+/// `Decomposition::from_chunk_owners` with owners from elsewhere (here chunk c to rank
+/// c mod 3, as another partitioner of whole chunks might give): the invariants hold, every
+/// rank's work is the facets of its chunks, and a particle belongs to the first chunk that
+/// touches it; `partition` is the bisection's owners through the same function.
+#[test]
+fn decomposition_from_any_chunk_owners() {
+    let text = std::fs::read_to_string("scenarios/dogbone.ron").unwrap();
+    let prep = common::prepared(&text);
+    let h = prep.stepper.macro_step();
+    let parts = prep.stepper.parts();
+    let levels: Vec<LevelView<'_>> = parts
+        .iter()
+        .map(|p| LevelView::of(p.domain, (h / p.state.dt).round() as u32))
+        .collect();
+    let np = prep.scene.model.x0.len();
+    let ranks = 3;
+    let owners: Vec<Vec<u32>> = levels
+        .iter()
+        .map(|l| (0..l.chunk_facets().len() as u32).map(|c| c % 3).collect())
+        .collect();
+    let d = Decomposition::from_chunk_owners(&levels, np, ranks, owners.clone());
+    check_invariants(&d, &levels, np);
+    let mut work = vec![0u64; ranks];
+    let mut first = vec![u32::MAX; np];
+    for (l, o) in levels.iter().zip(&owners) {
+        for (c, r) in l.chunk_facets().into_iter().enumerate() {
+            work[o[c] as usize] += r.len() as u64 * u64::from(l.evaluations);
+            for k in r {
+                for p in [l.facets.i[k], l.facets.j[k]] {
+                    let g = l.global[p as usize] as usize;
+                    if first[g] == u32::MAX {
+                        first[g] = o[c];
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(d.work, work);
+    for (g, f) in first.iter().enumerate() {
+        assert_eq!(d.particle_owner[g], if *f == u32::MAX { 0 } else { *f });
+    }
+    let b = partition(&levels, np, ranks);
+    assert_eq!(
+        Decomposition::from_chunk_owners(&levels, np, ranks, b.chunk_owner.clone()),
+        b
+    );
+}
