@@ -153,8 +153,10 @@ pub fn volumetric_strains(
     }
 }
 
-/// Tets per parallel task of [`volumetric_strains_par`].
-const TET_CHUNK: usize = 4096;
+/// Tets per parallel task of [`volumetric_strains_par`]: small enough that a level of a few
+/// thousand tets (the dog-bone's fine level has about 3 900) is shared by two threads, not left
+/// to one while the other waits (4096 before issue 16).
+const TET_CHUNK: usize = 512;
 
 /// [`volumetric_strains`] on the rayon pool: every tet is independent, so the result is the
 /// same bits for any thread count.

@@ -81,6 +81,21 @@ pub trait Material: Send + Sync + 'static {
     /// It is the traction the facet force carries, the work conjugate of the facet strain
     /// (∂ψ/∂ε for an elastic law).
     fn stress(&self, point: &FacetPoint, history: &mut [f64]) -> [f64; 3];
+    /// The new tractions of a block of facets (at most [`FACET_BLOCK`] of them, consecutive in
+    /// the chunk): `out[k]` for `points[k]`, whose history is
+    /// `history[k * history_len()..(k + 1) * history_len()]`. The force kernel calls this, not
+    /// [`Material::stress`], so that a law may order the work *across* the facets of a block
+    /// (e.g. the facets that need an expensive branch in a loop of their own, which the
+    /// processor overlaps better than a loop that mixes branches). Each facet must get the
+    /// very bits [`Material::stress`] gives it. The default calls [`Material::stress`] per
+    /// facet in order.
+    #[inline(always)]
+    fn stress_block(&self, points: &[FacetPoint], history: &mut [f64], out: &mut [[f64; 3]]) {
+        let h = self.history_len();
+        for (k, (p, o)) in points.iter().zip(out.iter_mut()).enumerate() {
+            *o = self.stress(p, &mut history[k * h..(k + 1) * h]);
+        }
+    }
     /// The volumetric stress t_V [Pa] of a law with [`Material::has_volumetric_stress`]: the
     /// work conjugate of the tet volumetric strain (∂ψ/∂ε_V for an elastic law), at the state
     /// the last [`Material::stress`] call returned (`stress`) and left in `history`. The
@@ -246,70 +261,95 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
     let history = &mut history[..nf * h];
     let u = c.u;
     let mut e = 0.0;
-    for k in 0..nf {
-        let [si, sj] = slots[k];
-        let (bi, bj) = (si as usize * N, sj as usize * N);
-        let (nk, mk) = (n[k], m[k]);
-        // l = n × m: the bits of the stored frame (built by `facet_frame`), not re-read.
-        let lk = nk.cross(mk);
-        let (rik, rjk) = (ri[k], rj[k]);
-        let d = jump_at::<N>(u, bi, bj, rik, rjk);
-        let eps = strain_of_jump(d, nk, mk, lk, length[k]);
-        let ev = if volumetric {
-            let t = tet[k];
-            if t == crate::mesh::NO_TET {
-                0.0
+    // In blocks of FACET_BLOCK facets: the strains of the block, the law on the block
+    // (`stress_block`, which may order its work across the block's facets), then the forces in
+    // facet order. Every facet gets the operations of a facet-at-a-time loop: the same bits.
+    let blank = FacetPoint {
+        strain: [0.0; 3],
+        volumetric_strain: 0.0,
+        length: 0.0,
+        dt: 0.0,
+        previous_stress: [0.0; 3],
+    };
+    let mut points = [blank; FACET_BLOCK];
+    for a in (0..nf).step_by(FACET_BLOCK) {
+        let b = (a + FACET_BLOCK).min(nf);
+        let points = &mut points[..b - a];
+        for (k, p) in (a..b).zip(points.iter_mut()) {
+            let [si, sj] = slots[k];
+            let (bi, bj) = (si as usize * N, sj as usize * N);
+            let (nk, mk) = (n[k], m[k]);
+            // l = n × m: the bits of the stored frame (built by `facet_frame`), not re-read.
+            let lk = nk.cross(mk);
+            let d = jump_at::<N>(u, bi, bj, ri[k], rj[k]);
+            let eps = strain_of_jump(d, nk, mk, lk, length[k]);
+            let ev = if volumetric {
+                let t = tet[k];
+                if t == crate::mesh::NO_TET {
+                    0.0
+                } else {
+                    c.eps_v.get(t as usize).copied().unwrap_or(0.0)
+                }
             } else {
-                c.eps_v.get(t as usize).copied().unwrap_or(0.0)
+                0.0
+            };
+            *p = FacetPoint {
+                strain: eps,
+                volumetric_strain: ev,
+                length: length[k],
+                dt: c.dt,
+                // What `sigma[k]` holds before this update: the traction the last one returned.
+                previous_stress: sigma[k],
+            };
+        }
+        law.stress_block(points, &mut history[a * h..b * h], &mut sigma[a..b]);
+        for (k, p) in (a..b).zip(points.iter()) {
+            let [si, sj] = slots[k];
+            let (bi, bj) = (si as usize * N, sj as usize * N);
+            let (nk, mk) = (n[k], m[k]);
+            let lk = nk.cross(mk);
+            let (rik, rjk) = (ri[k], rj[k]);
+            let eps = p.strain;
+            let st = sigma[k];
+            if vstress {
+                let t_v = law.volumetric_stress(st, &history[k * h..(k + 1) * h]);
+                tv[k] = area[k] * length[k] * t_v;
             }
-        } else {
-            0.0
-        };
-        let p = FacetPoint {
-            strain: eps,
-            volumetric_strain: ev,
-            length: length[k],
-            dt: c.dt,
-            // What `sigma[k]` holds before this update: the traction the last one returned.
-            previous_stress: sigma[k],
-        };
-        let st = law.stress(&p, &mut history[k * h..(k + 1) * h]);
-        sigma[k] = st;
-        if vstress {
-            let t_v = law.volumetric_stress(st, &history[k * h..(k + 1) * h]);
-            tv[k] = area[k] * length[k] * t_v;
-        }
-        if ENERGY {
-            // As `stored_energy` sums it: ψ at the new state, times A, times ℓ.
-            let psi = law.stored_energy_density(eps, st, &history[k * h..(k + 1) * h]);
-            e += psi * area[k] * length[k];
-        }
-        let f = (nk * st[0] + mk * st[1] + lk * st[2]) * area[k];
-        let oi = &mut force[bi..bi + N];
-        oi[0] -= f.x;
-        oi[1] -= f.y;
-        oi[2] -= f.z;
-        if N == 6 {
-            let mi = rik.cross(f);
-            oi[3] -= mi.x;
-            oi[4] -= mi.y;
-            oi[5] -= mi.z;
-        }
-        let oj = &mut force[bj..bj + N];
-        oj[0] += f.x;
-        oj[1] += f.y;
-        oj[2] += f.z;
-        if N == 6 {
-            let mj = rjk.cross(f);
-            oj[3] += mj.x;
-            oj[4] += mj.y;
-            oj[5] += mj.z;
+            if ENERGY {
+                // As `stored_energy` sums it: ψ at the new state, times A, times ℓ.
+                let psi = law.stored_energy_density(eps, st, &history[k * h..(k + 1) * h]);
+                e += psi * area[k] * length[k];
+            }
+            let f = (nk * st[0] + mk * st[1] + lk * st[2]) * area[k];
+            let oi = &mut force[bi..bi + N];
+            oi[0] -= f.x;
+            oi[1] -= f.y;
+            oi[2] -= f.z;
+            if N == 6 {
+                let mi = rik.cross(f);
+                oi[3] -= mi.x;
+                oi[4] -= mi.y;
+                oi[5] -= mi.z;
+            }
+            let oj = &mut force[bj..bj + N];
+            oj[0] += f.x;
+            oj[1] += f.y;
+            oj[2] += f.z;
+            if N == 6 {
+                let mj = rjk.cross(f);
+                oj[3] += mj.x;
+                oj[4] += mj.y;
+                oj[5] += mj.z;
+            }
         }
     }
     if ENERGY {
         *energy = e;
     }
 }
+
+/// Facets per block of the force kernel ([`Material::stress_block`]).
+pub const FACET_BLOCK: usize = 64;
 
 impl<M: Material> MaterialKernel for M {
     fn update_chunk(

@@ -57,6 +57,32 @@
 use ldpm_engine::material::{ElasticModuli, FacetPoint, LongFacets, Material};
 use std::f64::consts::FRAC_PI_2;
 
+/// What the tension branch of an update hands from [`DamageLattice::front`] to
+/// [`DamageLattice::tension_boundary`].
+#[derive(Clone, Copy, Debug)]
+struct Tension {
+    /// ε_T = √(ε_M² + ε_L²) [-].
+    et: f64,
+    /// Effective strain ε [-].
+    eps: f64,
+    /// ε_max of the history, this update included [-].
+    emax: f64,
+    /// Trial effective stress σ_old + E0 (ε − ε_old), at least 0 [Pa].
+    trial: f64,
+    /// Tensile strength σ_t' of the facet [Pa].
+    st: f64,
+    /// ℓ < χ l_t: the unreduced strength.
+    short: bool,
+}
+
+/// The outcome of [`DamageLattice::front`].
+enum Front {
+    /// The traction: the update is complete.
+    Done([f64; 3]),
+    /// A tension update that needs its boundary.
+    Tension(Tension),
+}
+
 /// Long-facet threshold χ: facets with ℓ ≥ χ l_t get the strength reduction σ_t √(χ l_t/ℓ).
 pub const CHI: f64 = 0.99;
 
@@ -252,12 +278,25 @@ impl DamageLattice {
         let s0 = self.strength(omega, st);
         let over = eps_max - s0 / self.e0;
         if over > 0.0 {
-            let hs = self.r_s * self.e0 / self.alpha;
-            let h0 = hs + (ht - hs) * (omega / FRAC_PI_2).powf(self.n_t);
-            s0 * (-h0 * over / s0).exp()
+            self.softened(s0, over, self.angle_power(omega), ht)
         } else {
             s0
         }
+    }
+
+    /// (2ω/π)^n_t, the angle factor of the softening modulus H0(ω).
+    #[inline(always)]
+    fn angle_power(&self, omega: f64) -> f64 {
+        (omega / FRAC_PI_2).powf(self.n_t)
+    }
+
+    /// σ_bt = σ0 exp(−H0 over/σ0) for over = ε_max − σ0/E0 > 0, H0 = H_s/α + (H_t − H_s/α) `pw`
+    /// with `pw` = [`DamageLattice::angle_power`] and `ht` = H_t.
+    #[inline(always)]
+    fn softened(&self, s0: f64, over: f64, pw: f64, ht: f64) -> f64 {
+        let hs = self.r_s * self.e0 / self.alpha;
+        let h0 = hs + (ht - hs) * pw;
+        s0 * (-h0 * over / s0).exp()
     }
 
     /// The smallest strength over all coupling angles, min_ω σ0(ω) [Pa], for the tensile
@@ -286,6 +325,17 @@ impl DamageLattice {
     /// One update of the law; `SHORTCUTS` enables the elastic shortcuts.
     #[inline(always)]
     fn update<const SHORTCUTS: bool>(&self, p: &FacetPoint, h: &mut [f64]) -> [f64; 3] {
+        match self.front::<SHORTCUTS>(p, h) {
+            Front::Done(s) => s,
+            Front::Tension(t) => self.tension_boundary(p, h, t),
+        }
+    }
+
+    /// An update up to the tension branch's boundary: the whole update, or what
+    /// [`DamageLattice::tension_boundary`] needs to finish it (ω, σ_bt, D). The history's
+    /// strains and maxima are updated here; the damage there.
+    #[inline(always)]
+    fn front<const SHORTCUTS: bool>(&self, p: &FacetPoint, h: &mut [f64]) -> Front {
         let h: &mut [f64; hist::LEN] = h.try_into().expect("DamageLattice history has 6 values");
         let [en, em, el] = p.strain;
         let (e0, alpha) = (self.e0, self.alpha);
@@ -335,27 +385,22 @@ impl DamageLattice {
             } else {
                 (1.0 - 1e-9) * self.weakest_strength(st)
             };
-            let sig = if SHORTCUTS && e0 * emax <= lim && trial <= lim {
-                trial
+            if SHORTCUTS && e0 * emax <= lim && trial <= lim {
+                let f = trial / eps;
+                [f * en, alpha * f * em, alpha * f * el]
             } else {
-                let ht = self.tensile_strength_and_modulus(p.length).1;
-                let omega = en.atan2(alpha.sqrt() * et);
-                let sb = if short {
-                    self.boundary(emax, omega, self.sigma_t, ht)
-                } else {
-                    self.boundary(emax, omega, st, ht)
-                };
-                h[hist::DAMAGE] = h[hist::DAMAGE].max((1.0 - sb / (e0 * emax)).clamp(0.0, 1.0));
-                // k_t = 0 (the paper): ε > 0 always holds in tension, no division needed.
-                let sb = if (self.k_t == 0.0 && eps > 0.0) || eps > self.k_t * (emax - sb / e0) {
-                    sb
-                } else {
-                    0.0
-                };
-                sb.min(trial)
-            };
-            let f = sig / eps;
-            [f * en, alpha * f * em, alpha * f * el]
+                h[hist::EPS_N] = en;
+                h[hist::EPS_M] = em;
+                h[hist::EPS_L] = el;
+                return Front::Tension(Tension {
+                    et,
+                    eps,
+                    emax,
+                    trial,
+                    st,
+                    short,
+                });
+            }
         } else {
             // Compression: pore collapse and friction, both incremental.
             let ec = if sn0 < -self.sigma_c0 {
@@ -389,7 +434,49 @@ impl DamageLattice {
         h[hist::EPS_N] = en;
         h[hist::EPS_M] = em;
         h[hist::EPS_L] = el;
-        s
+        Front::Done(s)
+    }
+
+    /// The rest of a tension update past the elastic shortcut ([`DamageLattice::front`]):
+    /// ω, the boundary σ_bt, the damage, the traction.
+    #[inline(always)]
+    fn tension_boundary(&self, p: &FacetPoint, h: &mut [f64], t: Tension) -> [f64; 3] {
+        let Tension {
+            et,
+            emax,
+            st,
+            short,
+            ..
+        } = t;
+        let ht = self.tensile_strength_and_modulus(p.length).1;
+        let omega = p.strain[0].atan2(self.alpha.sqrt() * et);
+        let sb = if short {
+            self.boundary(emax, omega, self.sigma_t, ht)
+        } else {
+            self.boundary(emax, omega, st, ht)
+        };
+        self.traction_at(p, h, t, sb)
+    }
+
+    /// The end of a tension update with its boundary σ_bt = `sb`: the damage, the k_t
+    /// unloading, the traction.
+    #[inline(always)]
+    fn traction_at(&self, p: &FacetPoint, h: &mut [f64], t: Tension, sb: f64) -> [f64; 3] {
+        let Tension {
+            eps, emax, trial, ..
+        } = t;
+        let [en, em, el] = p.strain;
+        let (e0, alpha) = (self.e0, self.alpha);
+        h[hist::DAMAGE] = h[hist::DAMAGE].max((1.0 - sb / (e0 * emax)).clamp(0.0, 1.0));
+        // k_t = 0 (the paper): ε > 0 always holds in tension, no division needed.
+        let sb = if (self.k_t == 0.0 && eps > 0.0) || eps > self.k_t * (emax - sb / e0) {
+            sb
+        } else {
+            0.0
+        };
+        let sig = sb.min(trial);
+        let f = sig / eps;
+        [f * en, alpha * f * em, alpha * f * el]
     }
 
     /// Cohesion c [Pa] of the friction boundary for the history's ε_max (see [`Cohesion`]).
@@ -492,6 +579,74 @@ impl Material for DamageLattice {
     #[inline(always)]
     fn stress(&self, p: &FacetPoint, h: &mut [f64]) -> [f64; 3] {
         self.update::<true>(p, h)
+    }
+
+    /// The block in loops of one kind each: every facet up to its tension boundary (all of
+    /// the update for the facets that take a shortcut or are in compression), then, for the
+    /// facets that need a boundary, ω (atan2), σ0(ω) (sin/cos), the angle factor (pow) and
+    /// σ_bt (exp) with the damage and the traction, each in a loop of its own: the facets of
+    /// a loop are independent, so the processor overlaps them, where one facet's chain
+    /// atan2 → sin/cos → pow → exp is serial. Each facet gets the operations of
+    /// [`Material::stress`] in the same order: the same bits (`tests/shortcuts.rs`).
+    #[inline(always)]
+    fn stress_block(&self, points: &[FacetPoint], history: &mut [f64], out: &mut [[f64; 3]]) {
+        const B: usize = ldpm_engine::material::FACET_BLOCK;
+        let blank = Tension {
+            et: 0.0,
+            eps: 0.0,
+            emax: 0.0,
+            trial: 0.0,
+            st: 0.0,
+            short: true,
+        };
+        let mut later = [(0usize, blank); B];
+        let (mut omega, mut ht, mut s0, mut over, mut pw) =
+            ([0.0; B], [0.0; B], [0.0; B], [0.0; B], [0.0; B]);
+        let (e0, alpha) = (self.e0, self.alpha);
+        for ((points, history), out) in points
+            .chunks(B)
+            .zip(history.chunks_mut(B * hist::LEN))
+            .zip(out.chunks_mut(B))
+        {
+            let mut n = 0;
+            for (k, (p, o)) in points.iter().zip(out.iter_mut()).enumerate() {
+                let h = &mut history[k * hist::LEN..(k + 1) * hist::LEN];
+                match self.front::<true>(p, h) {
+                    Front::Done(s) => *o = s,
+                    Front::Tension(t) => {
+                        later[n] = (k, t);
+                        n += 1;
+                    }
+                }
+            }
+            // The steps of `tension_boundary` and `boundary`, one loop each.
+            for (i, &(k, t)) in later[..n].iter().enumerate() {
+                ht[i] = self.tensile_strength_and_modulus(points[k].length).1;
+                omega[i] = points[k].strain[0].atan2(alpha.sqrt() * t.et);
+            }
+            for (i, &(_, t)) in later[..n].iter().enumerate() {
+                s0[i] = if t.short {
+                    self.strength(omega[i], self.sigma_t)
+                } else {
+                    self.strength(omega[i], t.st)
+                };
+                over[i] = t.emax - s0[i] / e0;
+            }
+            for i in 0..n {
+                if over[i] > 0.0 {
+                    pw[i] = self.angle_power(omega[i]);
+                }
+            }
+            for (i, &(k, t)) in later[..n].iter().enumerate() {
+                let sb = if over[i] > 0.0 {
+                    self.softened(s0[i], over[i], pw[i], ht[i])
+                } else {
+                    s0[i]
+                };
+                let h = &mut history[k * hist::LEN..(k + 1) * hist::LEN];
+                out[k] = self.traction_at(&points[k], h, t, sb);
+            }
+        }
     }
 
     /// σ_N²/(2E0) + (σ_M² + σ_L²)/(2αE0); with a densified modulus E_d the part of a
