@@ -57,6 +57,9 @@
 use ldpm_engine::material::{ElasticModuli, FacetPoint, LongFacets, Material};
 use std::f64::consts::FRAC_PI_2;
 
+/// Facets whose boundaries [`Material::stress_block`] evaluates together, one loop per step.
+const LATER: usize = 16;
+
 /// What the tension branch of an update hands from [`DamageLattice::front`] to
 /// [`DamageLattice::tension_boundary`].
 #[derive(Clone, Copy, Debug)]
@@ -458,6 +461,55 @@ impl DamageLattice {
         self.traction_at(p, h, t, sb)
     }
 
+    /// The steps of [`DamageLattice::tension_boundary`] and [`DamageLattice::boundary`] for
+    /// the facets `later` (index into `points`, `history`, `out`; at most [`LATER`]), one loop
+    /// per step: ω and H_t, σ0(ω) and ⟨ε_max − σ0/E0⟩, the angle factor, σ_bt with the damage
+    /// and the traction.
+    #[inline(always)]
+    fn boundaries(
+        &self,
+        points: &[FacetPoint],
+        history: &mut [f64],
+        out: &mut [[f64; 3]],
+        later: &[(usize, Tension)],
+    ) {
+        let (mut omega, mut ht, mut s0, mut over, mut pw) = (
+            [0.0; LATER],
+            [0.0; LATER],
+            [0.0; LATER],
+            [0.0; LATER],
+            [0.0; LATER],
+        );
+        let n = later.len().min(LATER);
+        let later = &later[..n];
+        for (i, &(k, t)) in later.iter().enumerate() {
+            ht[i] = self.tensile_strength_and_modulus(points[k].length).1;
+            omega[i] = points[k].strain[0].atan2(self.alpha.sqrt() * t.et);
+        }
+        for (i, &(_, t)) in later.iter().enumerate() {
+            s0[i] = if t.short {
+                self.strength(omega[i], self.sigma_t)
+            } else {
+                self.strength(omega[i], t.st)
+            };
+            over[i] = t.emax - s0[i] / self.e0;
+        }
+        for i in 0..n {
+            if over[i] > 0.0 {
+                pw[i] = self.angle_power(omega[i]);
+            }
+        }
+        for (i, &(k, t)) in later.iter().enumerate() {
+            let sb = if over[i] > 0.0 {
+                self.softened(s0[i], over[i], pw[i], ht[i])
+            } else {
+                s0[i]
+            };
+            let h = &mut history[k * hist::LEN..(k + 1) * hist::LEN];
+            out[k] = self.traction_at(&points[k], h, t, sb);
+        }
+    }
+
     /// The end of a tension update with its boundary σ_bt = `sb`: the damage, the k_t
     /// unloading, the traction.
     #[inline(always)]
@@ -590,7 +642,6 @@ impl Material for DamageLattice {
     /// [`Material::stress`] in the same order: the same bits (`tests/shortcuts.rs`).
     #[inline(always)]
     fn stress_block(&self, points: &[FacetPoint], history: &mut [f64], out: &mut [[f64; 3]]) {
-        const B: usize = ldpm_engine::material::FACET_BLOCK;
         let blank = Tension {
             et: 0.0,
             eps: 0.0,
@@ -599,54 +650,24 @@ impl Material for DamageLattice {
             st: 0.0,
             short: true,
         };
-        let mut later = [(0usize, blank); B];
-        let (mut omega, mut ht, mut s0, mut over, mut pw) =
-            ([0.0; B], [0.0; B], [0.0; B], [0.0; B], [0.0; B]);
-        let (e0, alpha) = (self.e0, self.alpha);
-        for ((points, history), out) in points
-            .chunks(B)
-            .zip(history.chunks_mut(B * hist::LEN))
-            .zip(out.chunks_mut(B))
-        {
-            let mut n = 0;
-            for (k, (p, o)) in points.iter().zip(out.iter_mut()).enumerate() {
-                let h = &mut history[k * hist::LEN..(k + 1) * hist::LEN];
-                match self.front::<true>(p, h) {
-                    Front::Done(s) => *o = s,
-                    Front::Tension(t) => {
-                        later[n] = (k, t);
-                        n += 1;
+        // The facets waiting for their boundary, in batches of LATER.
+        let mut later = [(0usize, blank); LATER];
+        let mut n = 0;
+        for (k, p) in points.iter().enumerate() {
+            let h = &mut history[k * hist::LEN..(k + 1) * hist::LEN];
+            match self.front::<true>(p, h) {
+                Front::Done(s) => out[k] = s,
+                Front::Tension(t) => {
+                    later[n] = (k, t);
+                    n += 1;
+                    if n == LATER {
+                        self.boundaries(points, history, out, &later);
+                        n = 0;
                     }
                 }
             }
-            // The steps of `tension_boundary` and `boundary`, one loop each.
-            for (i, &(k, t)) in later[..n].iter().enumerate() {
-                ht[i] = self.tensile_strength_and_modulus(points[k].length).1;
-                omega[i] = points[k].strain[0].atan2(alpha.sqrt() * t.et);
-            }
-            for (i, &(_, t)) in later[..n].iter().enumerate() {
-                s0[i] = if t.short {
-                    self.strength(omega[i], self.sigma_t)
-                } else {
-                    self.strength(omega[i], t.st)
-                };
-                over[i] = t.emax - s0[i] / e0;
-            }
-            for i in 0..n {
-                if over[i] > 0.0 {
-                    pw[i] = self.angle_power(omega[i]);
-                }
-            }
-            for (i, &(k, t)) in later[..n].iter().enumerate() {
-                let sb = if over[i] > 0.0 {
-                    self.softened(s0[i], over[i], pw[i], ht[i])
-                } else {
-                    s0[i]
-                };
-                let h = &mut history[k * hist::LEN..(k + 1) * hist::LEN];
-                out[k] = self.traction_at(&points[k], h, t, sb);
-            }
         }
+        self.boundaries(points, history, out, &later[..n]);
     }
 
     /// σ_N²/(2E0) + (σ_M² + σ_L²)/(2αE0); with a densified modulus E_d the part of a
