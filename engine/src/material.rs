@@ -81,10 +81,20 @@ pub trait Material: Send + Sync + 'static {
     /// It is the traction the facet force carries, the work conjugate of the facet strain
     /// (∂ψ/∂ε for an elastic law).
     fn stress(&self, point: &FacetPoint, history: &mut [f64]) -> [f64; 3];
+    /// Whether the force kernel hands this law its facets in blocks
+    /// ([`Material::stress_block`]: the block's strains, the law on the block, then the
+    /// forces) instead of one at a time (strains, [`Material::stress`], forces per facet). A
+    /// law that overrides `stress_block` to gain from it says true; for the others the
+    /// facet-at-a-time loop is faster (a light law like Elastic loses a third of its rate
+    /// through the block's extra copies). The default: false. The same bits either way.
+    fn stress_in_blocks(&self) -> bool {
+        false
+    }
     /// The new tractions of a block of facets (at most [`FACET_BLOCK`] of them, consecutive in
     /// the chunk): `out[k]` for `points[k]`, whose history is
     /// `history[k * history_len()..(k + 1) * history_len()]`. The force kernel calls this, not
-    /// [`Material::stress`], so that a law may order the work *across* the facets of a block
+    /// [`Material::stress`], for a law with [`Material::stress_in_blocks`], so that the law may
+    /// order the work *across* the facets of a block
     /// (e.g. the facets that need an expensive branch in a loop of their own, which the
     /// processor overlaps better than a loop that mixes branches). Each facet must get the
     /// very bits [`Material::stress`] gives it. The default calls [`Material::stress`] per
@@ -261,27 +271,16 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
     let history = &mut history[..nf * h];
     let u = c.u;
     let mut e = 0.0;
-    // In blocks of FACET_BLOCK facets: the strains of the block, the law on the block
-    // (`stress_block`, which may order its work across the block's facets), then the forces in
-    // facet order. Every facet gets the operations of a facet-at-a-time loop: the same bits.
-    let blank = FacetPoint {
-        strain: [0.0; 3],
-        volumetric_strain: 0.0,
-        length: 0.0,
-        dt: 0.0,
-        previous_stress: [0.0; 3],
-    };
-    let mut points = [blank; FACET_BLOCK];
-    for a in (0..nf).step_by(FACET_BLOCK) {
-        let b = (a + FACET_BLOCK).min(nf);
-        let points = &mut points[..b - a];
-        for (k, p) in (a..b).zip(points.iter_mut()) {
+    if !law.stress_in_blocks() {
+        // One facet at a time: strains, the law, the forces.
+        for k in 0..nf {
             let [si, sj] = slots[k];
             let (bi, bj) = (si as usize * N, sj as usize * N);
             let (nk, mk) = (n[k], m[k]);
             // l = n × m: the bits of the stored frame (built by `facet_frame`), not re-read.
             let lk = nk.cross(mk);
-            let d = jump_at::<N>(u, bi, bj, ri[k], rj[k]);
+            let (rik, rjk) = (ri[k], rj[k]);
+            let d = jump_at::<N>(u, bi, bj, rik, rjk);
             let eps = strain_of_jump(d, nk, mk, lk, length[k]);
             let ev = if volumetric {
                 let t = tet[k];
@@ -293,7 +292,7 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
             } else {
                 0.0
             };
-            *p = FacetPoint {
+            let p = FacetPoint {
                 strain: eps,
                 volumetric_strain: ev,
                 length: length[k],
@@ -301,16 +300,8 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
                 // What `sigma[k]` holds before this update: the traction the last one returned.
                 previous_stress: sigma[k],
             };
-        }
-        law.stress_block(points, &mut history[a * h..b * h], &mut sigma[a..b]);
-        for (k, p) in (a..b).zip(points.iter()) {
-            let [si, sj] = slots[k];
-            let (bi, bj) = (si as usize * N, sj as usize * N);
-            let (nk, mk) = (n[k], m[k]);
-            let lk = nk.cross(mk);
-            let (rik, rjk) = (ri[k], rj[k]);
-            let eps = p.strain;
-            let st = sigma[k];
+            let st = law.stress(&p, &mut history[k * h..(k + 1) * h]);
+            sigma[k] = st;
             if vstress {
                 let t_v = law.volumetric_stress(st, &history[k * h..(k + 1) * h]);
                 tv[k] = area[k] * length[k] * t_v;
@@ -340,6 +331,89 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
                 oj[3] += mj.x;
                 oj[4] += mj.y;
                 oj[5] += mj.z;
+            }
+        }
+    } else {
+        // In blocks of FACET_BLOCK facets: the strains of the block, the law on the block
+        // (`stress_block`, which may order its work across the block's facets), then the forces in
+        // facet order. Every facet gets the operations of a facet-at-a-time loop: the same bits.
+        let blank = FacetPoint {
+            strain: [0.0; 3],
+            volumetric_strain: 0.0,
+            length: 0.0,
+            dt: 0.0,
+            previous_stress: [0.0; 3],
+        };
+        let mut points = [blank; FACET_BLOCK];
+        for a in (0..nf).step_by(FACET_BLOCK) {
+            let b = (a + FACET_BLOCK).min(nf);
+            let points = &mut points[..b - a];
+            for (k, p) in (a..b).zip(points.iter_mut()) {
+                let [si, sj] = slots[k];
+                let (bi, bj) = (si as usize * N, sj as usize * N);
+                let (nk, mk) = (n[k], m[k]);
+                // l = n × m: the bits of the stored frame (built by `facet_frame`), not re-read.
+                let lk = nk.cross(mk);
+                let d = jump_at::<N>(u, bi, bj, ri[k], rj[k]);
+                let eps = strain_of_jump(d, nk, mk, lk, length[k]);
+                let ev = if volumetric {
+                    let t = tet[k];
+                    if t == crate::mesh::NO_TET {
+                        0.0
+                    } else {
+                        c.eps_v.get(t as usize).copied().unwrap_or(0.0)
+                    }
+                } else {
+                    0.0
+                };
+                *p = FacetPoint {
+                    strain: eps,
+                    volumetric_strain: ev,
+                    length: length[k],
+                    dt: c.dt,
+                    // What `sigma[k]` holds before this update: the traction the last one returned.
+                    previous_stress: sigma[k],
+                };
+            }
+            law.stress_block(points, &mut history[a * h..b * h], &mut sigma[a..b]);
+            for (k, p) in (a..b).zip(points.iter()) {
+                let [si, sj] = slots[k];
+                let (bi, bj) = (si as usize * N, sj as usize * N);
+                let (nk, mk) = (n[k], m[k]);
+                let lk = nk.cross(mk);
+                let (rik, rjk) = (ri[k], rj[k]);
+                let eps = p.strain;
+                let st = sigma[k];
+                if vstress {
+                    let t_v = law.volumetric_stress(st, &history[k * h..(k + 1) * h]);
+                    tv[k] = area[k] * length[k] * t_v;
+                }
+                if ENERGY {
+                    // As `stored_energy` sums it: ψ at the new state, times A, times ℓ.
+                    let psi = law.stored_energy_density(eps, st, &history[k * h..(k + 1) * h]);
+                    e += psi * area[k] * length[k];
+                }
+                let f = (nk * st[0] + mk * st[1] + lk * st[2]) * area[k];
+                let oi = &mut force[bi..bi + N];
+                oi[0] -= f.x;
+                oi[1] -= f.y;
+                oi[2] -= f.z;
+                if N == 6 {
+                    let mi = rik.cross(f);
+                    oi[3] -= mi.x;
+                    oi[4] -= mi.y;
+                    oi[5] -= mi.z;
+                }
+                let oj = &mut force[bj..bj + N];
+                oj[0] += f.x;
+                oj[1] += f.y;
+                oj[2] += f.z;
+                if N == 6 {
+                    let mj = rjk.cross(f);
+                    oj[3] += mj.x;
+                    oj[4] += mj.y;
+                    oj[5] += mj.z;
+                }
             }
         }
     }

@@ -633,6 +633,10 @@ impl Material for DamageLattice {
         self.update::<true>(p, h)
     }
 
+    fn stress_in_blocks(&self) -> bool {
+        true
+    }
+
     /// The block in loops of one kind each: every facet up to its tension boundary (all of
     /// the update for the facets that take a shortcut or are in compression), then, for the
     /// facets that need a boundary, ω (atan2), σ0(ω) (sin/cos), the angle factor (pow) and
