@@ -34,10 +34,8 @@ pub(crate) fn chunk_len(nf: usize) -> usize {
         .next_power_of_two()
         .clamp(MIN_CHUNK, MAX_CHUNK)
 }
-/// Particles per parallel task of the final per-particle sum: small enough that a level of a
-/// thousand particles (the dog-bone's fine level) is shared by two threads (1024 before issue
-/// 16). Each particle's sum is in slot order whatever the task: the same bits.
-const PARTICLE_BLOCK: usize = 256;
+/// Particles per parallel task of the final per-particle sum.
+const PARTICLE_BLOCK: usize = 1024;
 
 /// The chunks of one material range in an [`Assembly`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
