@@ -242,6 +242,39 @@ pub trait MaterialKernel: Material {
     );
 }
 
+/// Add the force `f` of a facet between the slots at `bi` and `bj` (`N` DOFs each) to `force`:
+/// −f on particle i and +f on j, with the moments r × f about their centres when `N` is 6.
+#[inline(always)]
+fn add_facet_force<const N: usize>(
+    force: &mut [f64],
+    bi: usize,
+    bj: usize,
+    f: glam::DVec3,
+    ri: glam::DVec3,
+    rj: glam::DVec3,
+) {
+    let oi = &mut force[bi..bi + N];
+    oi[0] -= f.x;
+    oi[1] -= f.y;
+    oi[2] -= f.z;
+    if N == 6 {
+        let mi = ri.cross(f);
+        oi[3] -= mi.x;
+        oi[4] -= mi.y;
+        oi[5] -= mi.z;
+    }
+    let oj = &mut force[bj..bj + N];
+    oj[0] += f.x;
+    oj[1] += f.y;
+    oj[2] += f.z;
+    if N == 6 {
+        let mj = rj.cross(f);
+        oj[3] += mj.x;
+        oj[4] += mj.y;
+        oj[5] += mj.z;
+    }
+}
+
 #[inline(always)]
 fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
     law: &M,
@@ -271,6 +304,14 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
     let history = &mut history[..nf * h];
     let u = c.u;
     let mut e = 0.0;
+    // The tet volumetric strain a facet's law reads (0 without one).
+    let ev_at = |k: usize| {
+        if !volumetric || tet[k] == crate::mesh::NO_TET {
+            0.0
+        } else {
+            c.eps_v.get(tet[k] as usize).copied().unwrap_or(0.0)
+        }
+    };
     if !law.stress_in_blocks() {
         // One facet at a time: strains, the law, the forces.
         for k in 0..nf {
@@ -282,16 +323,7 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
             let (rik, rjk) = (ri[k], rj[k]);
             let d = jump_at::<N>(u, bi, bj, rik, rjk);
             let eps = strain_of_jump(d, nk, mk, lk, length[k]);
-            let ev = if volumetric {
-                let t = tet[k];
-                if t == crate::mesh::NO_TET {
-                    0.0
-                } else {
-                    c.eps_v.get(t as usize).copied().unwrap_or(0.0)
-                }
-            } else {
-                0.0
-            };
+            let ev = ev_at(k);
             let p = FacetPoint {
                 strain: eps,
                 volumetric_strain: ev,
@@ -312,26 +344,7 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
                 e += psi * area[k] * length[k];
             }
             let f = (nk * st[0] + mk * st[1] + lk * st[2]) * area[k];
-            let oi = &mut force[bi..bi + N];
-            oi[0] -= f.x;
-            oi[1] -= f.y;
-            oi[2] -= f.z;
-            if N == 6 {
-                let mi = rik.cross(f);
-                oi[3] -= mi.x;
-                oi[4] -= mi.y;
-                oi[5] -= mi.z;
-            }
-            let oj = &mut force[bj..bj + N];
-            oj[0] += f.x;
-            oj[1] += f.y;
-            oj[2] += f.z;
-            if N == 6 {
-                let mj = rjk.cross(f);
-                oj[3] += mj.x;
-                oj[4] += mj.y;
-                oj[5] += mj.z;
-            }
+            add_facet_force::<N>(force, bi, bj, f, rik, rjk);
         }
     } else {
         // In blocks of FACET_BLOCK facets: the strains of the block, the law on the block
@@ -356,16 +369,7 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
                 let lk = nk.cross(mk);
                 let d = jump_at::<N>(u, bi, bj, ri[k], rj[k]);
                 let eps = strain_of_jump(d, nk, mk, lk, length[k]);
-                let ev = if volumetric {
-                    let t = tet[k];
-                    if t == crate::mesh::NO_TET {
-                        0.0
-                    } else {
-                        c.eps_v.get(t as usize).copied().unwrap_or(0.0)
-                    }
-                } else {
-                    0.0
-                };
+                let ev = ev_at(k);
                 *p = FacetPoint {
                     strain: eps,
                     volumetric_strain: ev,
@@ -394,26 +398,7 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
                     e += psi * area[k] * length[k];
                 }
                 let f = (nk * st[0] + mk * st[1] + lk * st[2]) * area[k];
-                let oi = &mut force[bi..bi + N];
-                oi[0] -= f.x;
-                oi[1] -= f.y;
-                oi[2] -= f.z;
-                if N == 6 {
-                    let mi = rik.cross(f);
-                    oi[3] -= mi.x;
-                    oi[4] -= mi.y;
-                    oi[5] -= mi.z;
-                }
-                let oj = &mut force[bj..bj + N];
-                oj[0] += f.x;
-                oj[1] += f.y;
-                oj[2] += f.z;
-                if N == 6 {
-                    let mj = rjk.cross(f);
-                    oj[3] += mj.x;
-                    oj[4] += mj.y;
-                    oj[5] += mj.z;
-                }
+                add_facet_force::<N>(force, bi, bj, f, rik, rjk);
             }
         }
     }
