@@ -16,9 +16,10 @@ use ldpm_engine::model::PARALLEL_MIN_FACETS;
 use ldpm_engine::run::{self, Prepared, RunOptions, Status, Summary};
 use ldpm_engine::scenario::Scene;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::path::Path;
 use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Mutex, MutexGuard};
 
 struct CountingAlloc;
 
@@ -26,10 +27,25 @@ static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 /// Bytes currently allocated (requested sizes).
 static LIVE: AtomicI64 = AtomicI64::new(0);
 
+thread_local! {
+    /// Whether this thread's allocations are counted in [`ALLOCATIONS`]: the test threads
+    /// (from [`serial`]) and the workers of the pools the tests step on, not the harness's
+    /// own threads, which start the next test (and allocate) at any moment.
+    static COUNTED: Cell<bool> = const { Cell::new(false) };
+}
+
+/// One allocation, counted if this thread is (a const-initialised `Cell` has no destructor,
+/// so it is readable even while the thread exits).
+fn count() {
+    if COUNTED.try_with(Cell::get).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 // SAFETY: forwards every call to the system allocator unchanged; only counts.
 unsafe impl GlobalAlloc for CountingAlloc {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         LIVE.fetch_add(layout.size() as i64, Ordering::Relaxed);
         unsafe { System.alloc(layout) }
     }
@@ -38,12 +54,12 @@ unsafe impl GlobalAlloc for CountingAlloc {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         LIVE.fetch_add(layout.size() as i64, Ordering::Relaxed);
         unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         LIVE.fetch_add(new_size as i64 - layout.size() as i64, Ordering::Relaxed);
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -60,6 +76,7 @@ fn pool2() -> &'static rayon::ThreadPool {
     POOL.get_or_init(|| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(2)
+            .start_handler(|_| COUNTED.set(true))
             .build()
             .unwrap()
     })
@@ -67,6 +84,21 @@ fn pool2() -> &'static rayon::ThreadPool {
 
 /// Held by every test of this file: counting needs no other test allocating meanwhile.
 static SERIAL: Mutex<()> = Mutex::new(());
+
+/// Takes [`SERIAL`] for a test, counts the test thread's allocations from now on, and (once)
+/// builds the global pool with workers whose allocations count.
+fn serial() -> MutexGuard<'static, ()> {
+    static GLOBAL: std::sync::Once = std::sync::Once::new();
+    GLOBAL.call_once(|| {
+        rayon::ThreadPoolBuilder::new()
+            .start_handler(|_| COUNTED.set(true))
+            .build_global()
+            .expect("the global pool is built here first")
+    });
+    let g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    COUNTED.set(true);
+    g
+}
 
 /// An LDPM prism (about 2·10³ particles, 10⁵ facets, 9·10³ tets) pulled at the top at 2 m/s:
 /// the facets near the top crack within the first steps. GC: the middle slab is S (about a
@@ -203,13 +235,13 @@ fn check_thread_counts(integrator: &str) {
 
 #[test]
 fn central_difference_same_bits_for_1_and_2_threads() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _g = serial();
     check_thread_counts(CD);
 }
 
 #[test]
 fn gravouil_combescure_same_bits_for_1_and_2_threads() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _g = serial();
     check_thread_counts(GC);
 }
 
@@ -228,7 +260,7 @@ fn allocations_in_steps(p: &mut Prepared, warm: u64, n: u64) -> u64 {
 
 #[test]
 fn integrator_steps_do_not_allocate() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _g = serial();
     let pool = pool2();
     for (integrator, evals_per_step) in [(CD, 1), (GC, 3)] {
         // Inside an explicit 2-thread pool (as `ldpm bench` runs).
@@ -297,7 +329,7 @@ fn allocations_of_run(integrator: &str, duration: f64, dir: &Path) -> (u64, u64)
 
 #[test]
 fn run_loop_does_not_allocate_per_step() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _g = serial();
     let dir = std::env::temp_dir().join(format!("ldpm-alloc-{}", std::process::id()));
     for integrator in [CD, GC] {
         // Warm-up: the global pool starts and its threads set up their locals.
@@ -328,7 +360,7 @@ fn run_loop_does_not_allocate_per_step() {
 
 #[test]
 fn serial_path_steps_do_not_allocate() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _g = serial();
     let reg = ldpm::registry().unwrap();
     // Every part below the parallel threshold: two GC levels on a chain.
     let mut p = ldpm::prepare(
@@ -350,7 +382,7 @@ fn serial_path_steps_do_not_allocate() {
 
 #[test]
 fn three_level_steps_do_not_allocate() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _g = serial();
     // Nested subcycling on the notched beam's three levels, inside a 2-thread pool.
     let pool = pool2();
     let mut p = ldpm::prepare(
@@ -369,7 +401,7 @@ fn three_level_steps_do_not_allocate() {
 
 #[test]
 fn domain_bytes_match_the_heap_it_holds() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _g = serial();
     let p = prepared(GC, 1e-6);
     let model = &p.scene.model;
     for (what, ids) in [

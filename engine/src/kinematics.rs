@@ -153,11 +153,10 @@ pub fn volumetric_strains(
     }
 }
 
-/// Tets per parallel task of [`volumetric_strains_par`]. (512 would share the dog-bone's fine
-/// level of about 3 900 tets between two threads, the same bits; it was tried in issue 16 and
-/// left out: with it `tests/determinism.rs`'s `serial_path_steps_do_not_allocate` counted
-/// 2–18 allocations in 2 of 6 runs, from other threads, not the serial path.)
-const TET_CHUNK: usize = 4096;
+/// Tets per parallel task of [`volumetric_strains_par`]: small enough that the dog-bone's fine
+/// level (about 3 900 tets) is shared by two threads. Every tet is independent: the same bits
+/// for any task size.
+const TET_CHUNK: usize = 512;
 
 /// [`volumetric_strains`] on the rayon pool: every tet is independent, so the result is the
 /// same bits for any thread count.

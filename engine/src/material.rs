@@ -407,6 +407,33 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
     }
 }
 
+/// [`MaterialKernel::update_chunk`] compiled for processors with AVX2 (x86-64-v3): the same
+/// code with the wider instruction set (three-operand forms, 256-bit moves). Rust never fuses
+/// a multiply and an add into one rounding unless asked (`mul_add`), and the AVX forms of the
+/// scalar and packed operations round as the SSE2 ones do, so the results are the same bits
+/// as the baseline build (checked by the history-guard on every scene).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn update_chunk_avx2<M: Material + ?Sized>(
+    law: &M,
+    c: &Chunk<'_>,
+    ndof: usize,
+    h: &mut [f64],
+    s: &mut [[f64; 3]],
+    v: &mut [f64],
+    f: &mut [f64],
+    energy: Option<&mut f64>,
+) {
+    match (ndof, energy) {
+        (3, None) => update_chunk_impl::<M, 3, false>(law, c, h, s, v, f, &mut 0.0),
+        (6, None) => update_chunk_impl::<M, 6, false>(law, c, h, s, v, f, &mut 0.0),
+        (3, Some(e)) => update_chunk_impl::<M, 3, true>(law, c, h, s, v, f, e),
+        (6, Some(e)) => update_chunk_impl::<M, 6, true>(law, c, h, s, v, f, e),
+        _ => unreachable!("ndof is 3 or 6"),
+    }
+}
+
 /// Facets per block of the force kernel ([`Material::stress_block`]).
 pub const FACET_BLOCK: usize = 64;
 
@@ -422,6 +449,12 @@ impl<M: Material> MaterialKernel for M {
         energy: Option<&mut f64>,
     ) {
         let (h, s, v, f) = (history, sigma, volumetric, force);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2 (checked just above).
+            unsafe { update_chunk_avx2(self, chunk, ndof, h, s, v, f, energy) };
+            return;
+        }
         match (ndof, energy) {
             (3, None) => update_chunk_impl::<M, 3, false>(self, chunk, h, s, v, f, &mut 0.0),
             (6, None) => update_chunk_impl::<M, 6, false>(self, chunk, h, s, v, f, &mut 0.0),

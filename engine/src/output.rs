@@ -161,9 +161,11 @@ fn binary_array(s: &mut String, ty: &str, name: &str, comps: usize, raw: &[u8]) 
     let blocks: Vec<Vec<u8>> = raw
         .chunks(VTU_BLOCK_BYTES)
         .map(|b| {
+            // zlib's fastest level: single-precision fields compress little at any level
+            // (level 6, the default, takes about twice as long for files 3 % smaller).
             let mut z = ZlibEncoder::new(
                 Vec::with_capacity(b.len() / 2 + 64),
-                flate2::Compression::default(),
+                flate2::Compression::fast(),
             );
             // Writing into a Vec cannot fail.
             let _ = z.write_all(b);

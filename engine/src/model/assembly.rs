@@ -34,8 +34,10 @@ pub(crate) fn chunk_len(nf: usize) -> usize {
         .next_power_of_two()
         .clamp(MIN_CHUNK, MAX_CHUNK)
 }
-/// Particles per parallel task of the final per-particle sum.
-const PARTICLE_BLOCK: usize = 1024;
+/// Particles per parallel task of the final per-particle sum: small enough that the
+/// dog-bone's fine level (about 1 300 particles) is shared by two threads. Each particle's sum
+/// runs over its own slots in a fixed order: the same bits for any task size.
+const PARTICLE_BLOCK: usize = 256;
 
 /// The chunks of one material range in an [`Assembly`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
