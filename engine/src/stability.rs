@@ -82,34 +82,57 @@ fn prescribed_mask(d: &Domain) -> Vec<bool> {
 }
 
 /// Per-DOF Gershgorin row bounds Σ_b |K_ab| / √(M_a M_b) [1/s²] of a domain.
+///
+/// Each row is summed over the facets in domain order, and within a facet over b in order.
+/// The rows are shared among parallel tasks by contiguous particle blocks: a task visits every
+/// facet and keeps the terms of its own rows (a facet between two blocks has its stiffness
+/// built by both), so every row has the same terms in the same order, the same bits for any
+/// thread count or block split.
 pub fn gershgorin_rows(d: &Domain) -> Vec<f64> {
+    use rayon::prelude::*;
     let free = prescribed_mask(d);
     let mut rows = vec![0.0; d.n_dofs()];
-    for r in &d.ranges {
-        let em = d.materials[r.material].elastic_moduli();
-        for k in r.start..r.end {
-            let kf = facet_stiffness(&d.facets, k, em.normal, em.tangential);
-            for a in 0..12 {
-                let Some(ia) = dof_index(d, k, a) else {
-                    continue;
-                };
-                if !free[ia] {
+    let n = d.n_particles().max(1);
+    let blocks = if d.facets.len() < crate::model::PARALLEL_MIN_FACETS {
+        1
+    } else {
+        4 * rayon::current_num_threads()
+    };
+    let per = n.div_ceil(blocks) * d.ndof;
+    rows.par_chunks_mut(per).enumerate().for_each(|(c, block)| {
+        let (lo, hi) = (c * per, c * per + block.len());
+        let (plo, phi) = (lo / d.ndof, hi / d.ndof);
+        let mine = |p: u32| (plo..phi).contains(&(p as usize));
+        for r in &d.ranges {
+            let em = d.materials[r.material].elastic_moduli();
+            for k in r.start..r.end {
+                if !mine(d.facets.i[k]) && !mine(d.facets.j[k]) {
                     continue;
                 }
-                for (b, &kab) in kf.row(a).iter().enumerate() {
-                    let Some(ib) = dof_index(d, k, b) else {
+                let kf = facet_stiffness(&d.facets, k, em.normal, em.tangential);
+                for a in 0..12 {
+                    let Some(ia) = dof_index(d, k, a) else {
                         continue;
                     };
-                    // A zero entry adds nothing (and must not add 0/0 = NaN when the
-                    // mass product underflows).
-                    if !free[ib] || kab == 0.0 {
+                    if ia < lo || ia >= hi || !free[ia] {
                         continue;
                     }
-                    rows[ia] += kab.abs() / (d.mass[ia] * d.mass[ib]).sqrt();
+                    let row = &mut block[ia - lo];
+                    for (b, &kab) in kf.row(a).iter().enumerate() {
+                        let Some(ib) = dof_index(d, k, b) else {
+                            continue;
+                        };
+                        // A zero entry adds nothing (and must not add 0/0 = NaN when the
+                        // mass product underflows).
+                        if !free[ib] || kab == 0.0 {
+                            continue;
+                        }
+                        *row += kab.abs() / (d.mass[ia] * d.mass[ib]).sqrt();
+                    }
                 }
             }
         }
-    }
+    });
     rows
 }
 
