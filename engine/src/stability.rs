@@ -96,7 +96,7 @@ pub fn gershgorin_rows(d: &Domain) -> Vec<f64> {
     let blocks = if d.facets.len() < crate::model::PARALLEL_MIN_FACETS {
         1
     } else {
-        4 * rayon::current_num_threads()
+        rayon::current_num_threads()
     };
     let per = n.div_ceil(blocks) * d.ndof;
     rows.par_chunks_mut(per).enumerate().for_each(|(c, block)| {
