@@ -348,7 +348,9 @@ impl DamageLattice {
         let et_max = h[hist::ET_MAX].max(et);
         h[hist::EN_MAX] = en_max;
         h[hist::ET_MAX] = et_max;
-        let emax = (en_max * en_max + alpha * et_max * et_max).sqrt();
+        // ε_max² (its square root only where it is used: the tension boundary and a softened
+        // cohesion).
+        let emax_sq = en_max * en_max + alpha * et_max * et_max;
         // The traction of the last update (zero before the first), kept by the engine.
         let [sn0, sm0, sl0] = p.previous_stress;
         let [en0, em0, el0] = [h[hist::EPS_N], h[hist::EPS_M], h[hist::EPS_L]];
@@ -388,7 +390,11 @@ impl DamageLattice {
             } else {
                 (1.0 - 1e-9) * self.weakest_strength(st)
             };
-            if SHORTCUTS && e0 * emax <= lim && trial <= lim {
+            // E0 ε_max ≤ lim tested on the square, with a relative margin of 1e-12 (far above
+            // the rounding of the square root and the products): a facet at the margin takes
+            // the full update, which gives the bits of the shortcut.
+            let lim_e = lim / e0;
+            if SHORTCUTS && emax_sq <= lim_e * lim_e * (1.0 - 1e-12) && trial <= lim {
                 let f = trial / eps;
                 [f * en, alpha * f * em, alpha * f * el]
             } else {
@@ -398,7 +404,7 @@ impl DamageLattice {
                 return Front::Tension(Tension {
                     et,
                     eps,
-                    emax,
+                    emax: emax_sq.sqrt(),
                     trial,
                     st,
                     short,
@@ -416,7 +422,11 @@ impl DamageLattice {
             if !(SHORTCUTS && sn >= -self.sigma_c0) {
                 sn = sn.max(-self.compressive_boundary(en, p.volumetric_strain));
             }
-            let cohesion = self.cohesion(emax);
+            let cohesion = match self.cohesion {
+                // σ_s, as `cohesion` computes it: ε_max is not needed.
+                Cohesion::Constant => self.r_st * self.sigma_t,
+                Cohesion::Softened => self.cohesion(emax_sq.sqrt()),
+            };
             let mut sm = sm0 + et_mod * (em - em0);
             let mut sl = sl0 + et_mod * (el - el0);
             let mag = (sm * sm + sl * sl).sqrt();
