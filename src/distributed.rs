@@ -13,9 +13,11 @@
 //! that of one process, and the bytes a rank receives per evaluation are the slot forces of
 //! the chunks it does not own (and, for a law with a volumetric stress, their facets' A ℓ t_V).
 //!
-//! Only a chunk's owner keeps its facets' material history and tractions current: a checkpoint
-//! gathers them from the owners ([`ChunkExchange::gather_chunks`]), so rank 0 writes the
-//! single-process file, and a restart on any number of ranks reads it on every rank. Snapshots
+//! Only a chunk's owner keeps its facets' material history and tractions current, and a rank
+//! computes the tet volumetric strains ε_V of only the tets its chunks' facets read
+//! (`Domain::needed_tets`): a checkpoint gathers both from the owners
+//! ([`ChunkExchange::gather_chunks`]; each tet's ε_V from the owner of the first chunk that
+//! reads it), so rank 0 writes the single-process file, and a restart on any number of ranks reads it on every rank. Snapshots
 //! are parallel VTU: each rank writes the pieces of its chunks' facets and its particles
 //! ([`run::Pieces`]), rank 0 the `.pvtu` files and the series.
 //!

@@ -8,13 +8,20 @@
 //! facet state a checkpoint saves is gathered from the owners (`ChunkExchange::gather_chunks`),
 //! so rank 0's `save_domain` writes the one-domain bytes. With the partition of a distributed
 //! run, the reduced exchange of `ForcePlan` (boundary slots and interior particles' finished
-//! sums) gives every rank the one-domain forces bit for bit.
+//! sums) gives every rank the one-domain forces bit for bit. A rank computes the volumetric
+//! strains ε_V of only the tets its chunks' facets read (`Domain::needed_tets`): threads that
+//! play 2 and 3 ranks of the Polymer prisms of tests/data/mpi (CD, and GC on two levels)
+//! through a real all-gather step for step as one process does, and rank 0 writes the
+//! one-process checkpoint (each tet's ε_V gathered from a rank that computes it).
 
 mod common;
 
-use ldpm_engine::dist::{ChunkExchange, ForcePlan};
+use ldpm_engine::dist::{ChunkExchange, ForcePlan, LevelView};
+use ldpm_engine::exec::Exec;
+use ldpm_engine::mesh::NO_TET;
 use ldpm_engine::model::Domain;
-use std::sync::{Arc, Mutex};
+use std::ops::Range;
+use std::sync::{Arc, Barrier, Mutex};
 
 const POLYMER: &str = r#"(
     mesh: Ldpm(shape: Box(size: (0.04, 0.04, 0.08)), d_min: 0.005, d_max: 0.010, seed: 1),
@@ -313,6 +320,322 @@ fn boundary_slots_and_interior_sums_give_the_one_domain_forces_bit_for_bit() {
             assert_eq!(
                 differ, 0,
                 "{ranks} ranks: rank {last}'s forces differ from the one-domain bits"
+            );
+        }
+    }
+}
+
+/// An all-gather among threads that play ranks: each posts its values, all wait, each reads
+/// everyone's (a collective: every rank calls it at the same point).
+struct Board {
+    posts: Mutex<Vec<Vec<f64>>>,
+    barrier: Barrier,
+}
+
+impl Board {
+    fn new(ranks: usize) -> Self {
+        Board {
+            posts: Mutex::new(vec![Vec::new(); ranks]),
+            barrier: Barrier::new(ranks),
+        }
+    }
+
+    fn all_gather(&self, rank: usize, mine: Vec<f64>) -> Vec<Vec<f64>> {
+        self.posts.lock().unwrap()[rank] = mine;
+        self.barrier.wait();
+        let all = self.posts.lock().unwrap().clone();
+        self.barrier.wait();
+        all
+    }
+}
+
+/// One rank of a thread-played distributed run, exchanging what the MPI transport does (the
+/// `ForcePlan` values, the A ℓ t_V of its chunks, its energy partials; a checkpoint's gather
+/// to rank 0 only), through a [`Board`].
+struct ThreadRank {
+    rank: usize,
+    owners: Vec<u32>,
+    /// Per rank: its chunks, ascending.
+    chunks: Vec<Vec<usize>>,
+    plan: ForcePlan,
+    tv_spans: Vec<Range<usize>>,
+    board: Arc<Board>,
+}
+
+impl ThreadRank {
+    fn new(rank: usize, ranks: usize, domain: &Domain, owners: &[u32], board: Arc<Board>) -> Self {
+        let mut chunks = vec![Vec::new(); ranks];
+        for (c, &o) in owners.iter().enumerate() {
+            chunks[o as usize].push(c);
+        }
+        ThreadRank {
+            rank,
+            owners: owners.to_vec(),
+            chunks,
+            plan: ForcePlan::new(&domain.assembly, owners, ranks, domain.ndof),
+            tv_spans: domain.chunk_tv_spans(),
+            board,
+        }
+    }
+}
+
+impl ChunkExchange for ThreadRank {
+    fn owns(&self, chunk: usize) -> bool {
+        self.owners[chunk] as usize == self.rank
+    }
+    fn exchange(
+        &self,
+        slot_forces: Option<&mut [f64]>,
+        facet_tv: &mut [f64],
+        energy: &mut [f64],
+        with_energy: bool,
+    ) {
+        let tv = slot_forces.is_some() && !facet_tv.is_empty();
+        let mut mine = Vec::new();
+        if let Some(sf) = &slot_forces {
+            self.plan.pack(self.rank, sf, &mut mine);
+        }
+        if tv {
+            for &c in &self.chunks[self.rank] {
+                mine.extend_from_slice(&facet_tv[self.tv_spans[c].clone()]);
+            }
+        }
+        if with_energy {
+            mine.extend(self.chunks[self.rank].iter().map(|&c| energy[c]));
+        }
+        let all = self.board.all_gather(self.rank, mine);
+        let mut slot_forces = slot_forces;
+        for (r, data) in all.iter().enumerate().filter(|(r, _)| *r != self.rank) {
+            let mut pos = 0;
+            if let Some(sf) = slot_forces.as_deref_mut() {
+                pos = self.plan.len(r);
+                self.plan.unpack(r, &data[..pos], sf);
+            }
+            if tv {
+                for &c in &self.chunks[r] {
+                    let span = self.tv_spans[c].clone();
+                    let n = span.len();
+                    facet_tv[span].copy_from_slice(&data[pos..pos + n]);
+                    pos += n;
+                }
+            }
+            if with_energy {
+                for &c in &self.chunks[r] {
+                    energy[c] = data[pos];
+                    pos += 1;
+                }
+            }
+            assert_eq!(pos, data.len(), "all of rank {r}'s values read");
+        }
+    }
+    fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
+        let mine: Vec<f64> = self.chunks[self.rank]
+            .iter()
+            .flat_map(|&c| data[spans[c].clone()].iter().copied())
+            .collect();
+        let all = self.board.all_gather(self.rank, mine);
+        if self.rank != 0 {
+            return;
+        }
+        for (r, theirs) in all.iter().enumerate().skip(1) {
+            let mut pos = 0;
+            for &c in &self.chunks[r] {
+                let n = spans[c].len();
+                data[spans[c].clone()].copy_from_slice(&theirs[pos..pos + n]);
+                pos += n;
+            }
+        }
+    }
+}
+
+/// A scene of tests/data/mpi with its exchanges set as a distributed run sets them on `rank`
+/// of `ranks` (the same partition: `dist::partition` of every part's chunks, weighted by
+/// evaluations per coarse step); `boards` one per part, shared by the ranks. Also per part,
+/// per chunk: whether the rank owns it.
+fn rank_of(
+    text: &str,
+    rank: usize,
+    ranks: usize,
+    boards: &[Arc<Board>],
+) -> (ldpm_engine::run::Prepared, Vec<Vec<bool>>) {
+    let prep = common::prepared(text);
+    let d;
+    {
+        let h = prep.stepper.macro_step();
+        let parts = prep.stepper.parts();
+        let levels: Vec<LevelView<'_>> = parts
+            .iter()
+            .map(|p| LevelView::of(p.domain, (h / p.state.dt).round().max(1.0) as u32))
+            .collect();
+        d = ldpm_engine::dist::partition(&levels, prep.scene.model.x0.len(), ranks);
+        assert_eq!(boards.len(), parts.len());
+        for ((p, owners), board) in parts.iter().zip(&d.chunk_owner).zip(boards) {
+            let x = ThreadRank::new(rank, ranks, p.domain, owners, board.clone());
+            assert!(p.domain.set_exchange(Arc::new(x)).is_ok());
+        }
+    }
+    let mine = d
+        .chunk_owner
+        .iter()
+        .map(|o| o.iter().map(|&r| r as usize == rank).collect())
+        .collect();
+    (prep, mine)
+}
+
+/// What a run leaves to compare: per part u, v, the stored energy, every tet's ε_V, the
+/// needed tets and the tets the rank's chunks read; and the checkpoint block of the stepper.
+struct Outcome {
+    parts: Vec<PartOutcome>,
+    checkpoint: Vec<u8>,
+}
+
+struct PartOutcome {
+    u: Vec<u64>,
+    v: Vec<u64>,
+    energy: u64,
+    eps_v: Vec<f64>,
+    needed: Option<Vec<u32>>,
+    read: Vec<u32>,
+}
+
+/// Advance `prep` by `steps` macro steps (the stored energy computed with the forces on every
+/// other step, as a run's recorded steps do), then save its checkpoint block; `mine`: per
+/// part, per chunk, whether this rank owns it (`None`: one process, every chunk).
+fn advance(
+    prep: &mut ldpm_engine::run::Prepared,
+    mine: Option<&[Vec<bool>]>,
+    steps: usize,
+) -> Outcome {
+    let h = prep.stepper.macro_step();
+    for n in 0..steps {
+        for p in prep.stepper.parts() {
+            p.domain.want_stored_energy(n % 2 == 1 || n + 1 == steps);
+        }
+        prep.stepper.advance(n as f64 * h);
+    }
+    let parts = prep
+        .stepper
+        .parts()
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let d = p.domain;
+            // The tets the facets of this rank's chunks read (all of them on one process).
+            let mut read: Vec<u32> = LevelView::of(d, 1)
+                .chunk_facets()
+                .iter()
+                .enumerate()
+                .filter(|(c, _)| mine.is_none_or(|m| m[k][*c]))
+                .flat_map(|(_, r)| d.facets.tet[r.clone()].iter().copied())
+                .filter(|&t| t != NO_TET)
+                .collect();
+            read.sort_unstable();
+            read.dedup();
+            PartOutcome {
+                u: p.state.u.iter().map(|x| x.to_bits()).collect(),
+                v: p.state.v.iter().map(|x| x.to_bits()).collect(),
+                energy: d.stored_energy(&p.state.u).to_bits(),
+                eps_v: d.volumetric_strains().to_vec(),
+                needed: d.needed_tets().map(<[u32]>::to_vec),
+                read,
+            }
+        })
+        .collect();
+    let mut w = ldpm_engine::checkpoint::Writer::new();
+    prep.stepper.save(&mut w).unwrap();
+    Outcome {
+        parts,
+        checkpoint: w.buf,
+    }
+}
+
+/// The Polymer prisms of tests/data/mpi (CD; GC on two levels, the Elastic caps in the mix)
+/// played on 2 and 3 ranks by threads: each rank's needed tets are exactly the tets its
+/// chunks' facets read, it computes their ε_V with the one-process bits (a tet it skipped or
+/// computed wrongly would change its facets' stresses, so every rank's u and v, which are
+/// compared bit for bit after every run), the tets it does not need were really skipped, and
+/// rank 0's checkpoint (ε_V of every tet gathered from a rank that computes it) is the
+/// one-process block byte for byte.
+#[test]
+fn ranks_compute_the_volumetric_strains_of_their_tets_only_with_the_one_process_bits() {
+    const STEPS: usize = 30;
+    for (name, text) in [
+        ("polymer-cd", include_str!("data/mpi/polymer-cd.ron")),
+        ("polymer-gc", include_str!("data/mpi/polymer-gc.ron")),
+    ] {
+        let reference = advance(&mut common::prepared(text), None, STEPS);
+        let nparts = reference.parts.len();
+        for p in &reference.parts {
+            assert_eq!(p.needed, None, "{name}: one process computes every tet");
+            assert!(
+                p.eps_v.iter().any(|&e| e != 0.0),
+                "{name}: the prism is strained"
+            );
+            assert_eq!(p.read.len(), p.eps_v.len(), "{name}: every tet is read");
+        }
+        for ranks in [2usize, 3] {
+            let boards: Vec<Arc<Board>> =
+                (0..nparts).map(|_| Arc::new(Board::new(ranks))).collect();
+            let outcomes: Vec<Outcome> = std::thread::scope(|s| {
+                let handles: Vec<_> = (0..ranks)
+                    .map(|rank| {
+                        let boards = &boards;
+                        s.spawn(move || {
+                            // A pool per rank (1 or 2 threads: the bits do not depend on it).
+                            let exec = Exec::with_threads(1 + rank % 2).unwrap();
+                            exec.install(|| {
+                                let (mut prep, mine) = rank_of(text, rank, ranks, boards);
+                                advance(&mut prep, Some(&mine), STEPS)
+                            })
+                        })
+                    })
+                    .collect();
+                handles.into_iter().map(|h| h.join().unwrap()).collect()
+            });
+            let mut skipped = 0;
+            for (rank, o) in outcomes.iter().enumerate() {
+                for (k, (p, r)) in o.parts.iter().zip(&reference.parts).enumerate() {
+                    let what = format!("{name}, rank {rank} of {ranks}, part {k}");
+                    let needed = p.needed.as_ref().expect("an exchange is set");
+                    assert_eq!(
+                        needed, &p.read,
+                        "{what}: the needed tets are those its chunks read"
+                    );
+                    eprintln!("{what}: ε_V of {} of {} tets", needed.len(), r.eps_v.len());
+                    for &t in needed {
+                        assert_eq!(
+                            p.eps_v[t as usize].to_bits(),
+                            r.eps_v[t as usize].to_bits(),
+                            "{what}: ε_V of needed tet {t}"
+                        );
+                    }
+                    skipped += (0..r.eps_v.len())
+                        .filter(|&t| p.eps_v[t] != r.eps_v[t])
+                        .count();
+                    assert!(
+                        p.u == r.u && p.v == r.v,
+                        "{what}: u and v are the one-process bits"
+                    );
+                    assert_eq!(p.energy, r.energy, "{what}: stored energy");
+                }
+            }
+            assert!(
+                skipped > 0,
+                "{name}, {ranks} ranks: the tets a rank does not need are skipped"
+            );
+            // Every tet is needed by some rank.
+            for (k, r) in reference.parts.iter().enumerate() {
+                let mut all: Vec<u32> = outcomes
+                    .iter()
+                    .flat_map(|o| o.parts[k].needed.clone().unwrap())
+                    .collect();
+                all.sort_unstable();
+                all.dedup();
+                assert_eq!(all.len(), r.eps_v.len(), "{name}, {ranks} ranks, part {k}");
+            }
+            assert!(
+                outcomes[0].checkpoint == reference.checkpoint,
+                "{name}, {ranks} ranks: rank 0's checkpoint is the one-process block"
             );
         }
     }

@@ -29,7 +29,8 @@
 //!    the peak and largest magnitude (5 × f64, count first as u64);
 //! 5. the snapshots: their times (list of f64; its length is the snapshot counter);
 //! 6. the stepper's block ([`crate::integrator::Stepper::save`]): each part's domain state
-//!    ([`save_domain`]: facet history, tractions, tet volumetric strains) and kinematic state
+//!    ([`save_domain`]: facet history, tractions, tet volumetric strains ε_V of the last force
+//!    evaluation) and kinematic state
 //!    ([`save_state`]: u, v, a, du, f_int, f_ext, reactions, the ledger, the step), then the
 //!    integrator's own state (multipliers, interpolation state, accelerator memory...).
 //!
@@ -394,20 +395,23 @@ pub fn restore_state(r: &mut Reader<'_>, s: &mut State) -> Result<(), Checkpoint
 }
 
 /// Save the state a domain carries between steps: the material history of its facets, their
-/// tractions of the last force evaluation and the tets' volumetric strains. In a distributed
-/// run the facet state of every chunk is gathered from its owner first
-/// ([`Domain::facet_state`], a collective every rank joins), so the bytes are those of one
-/// process.
+/// tractions of the last force evaluation and the tets' volumetric strains (every tet's, at
+/// the displacement of the last force evaluation). In a distributed run the facet state of
+/// every chunk is gathered from its owner first ([`Domain::facet_state`], a collective every
+/// rank joins), and so is each tet's ε_V from a rank that computes it
+/// ([`Domain::volumetric_strain_state`]: a rank computes only the tets its chunks read), so
+/// the bytes are those of one process.
 pub fn save_domain(w: &mut Writer, d: &Domain) {
     if d.exchange().is_some() {
         let (history, sigma) = d.facet_state();
         w.f64s(&history);
         w.f64s(&sigma);
+        w.f64s(&d.volumetric_strain_state());
     } else {
         w.f64s(&d.history);
         w.f64s(d.sigma.as_flattened());
+        w.f64s(&d.eps_v);
     }
-    w.f64s(&d.eps_v);
 }
 
 /// Restore what [`save_domain`] wrote into `d` (built from the same model and plan).

@@ -144,12 +144,39 @@ pub fn volumetric_strains(
     out: &mut [f64],
 ) {
     for (t, nodes) in tets.iter().enumerate() {
-        let x = nodes.map(|p| x0[p as usize]);
-        let d = nodes.map(|p| {
-            let b = p as usize * n;
-            DVec3::new(u[b], u[b + 1], u[b + 2])
-        });
-        out[t] = tet_volumetric_strain(x, d, v0[t]);
+        out[t] = tet_strain_at(n, x0, nodes, v0[t], u);
+    }
+}
+
+/// ε_V of one tet of nodes `nodes` and reference volume `v0` [m³] at displacement `u`: the
+/// one expression of [`volumetric_strains`] and [`volumetric_strains_of`] (so both give the
+/// same bits for a tet).
+#[inline(always)]
+fn tet_strain_at(n: usize, x0: &[DVec3], nodes: &[u32; 4], v0: f64, u: &[f64]) -> f64 {
+    let x = nodes.map(|p| x0[p as usize]);
+    let d = nodes.map(|p| {
+        let b = p as usize * n;
+        DVec3::new(u[b], u[b + 1], u[b + 2])
+    });
+    tet_volumetric_strain(x, d, v0)
+}
+
+/// [`volumetric_strains`] of the tets `which` only (indices into `tets`, ascending, each
+/// once), written to their places in `out` (one value per tet of `tets`; the others are left
+/// as they are): a distributed rank's tets. The same bits as [`volumetric_strains`] for each
+/// of them. Allocates nothing.
+pub fn volumetric_strains_of(
+    n: usize,
+    x0: &[DVec3],
+    tets: &[[u32; 4]],
+    v0: &[f64],
+    u: &[f64],
+    which: &[u32],
+    out: &mut [f64],
+) {
+    for &t in which {
+        let t = t as usize;
+        out[t] = tet_strain_at(n, x0, &tets[t], v0[t], u);
     }
 }
 
@@ -176,5 +203,32 @@ pub fn volumetric_strains_par(
             let a = c * TET_CHUNK;
             let b = a + o.len();
             volumetric_strains(n, x0, &tets[a..b], &v0[a..b], u, o);
+        });
+}
+
+/// [`volumetric_strains_of`] on the rayon pool, in the blocks of [`volumetric_strains_par`]
+/// (each block's share of `which` found by bisection, `which` ascending): every tet is
+/// independent, so the same bits for any thread count. Allocates nothing.
+pub fn volumetric_strains_of_par(
+    n: usize,
+    x0: &[DVec3],
+    tets: &[[u32; 4]],
+    v0: &[f64],
+    u: &[f64],
+    which: &[u32],
+    out: &mut [f64],
+) {
+    use rayon::prelude::*;
+    out.par_chunks_mut(TET_CHUNK)
+        .enumerate()
+        .for_each(|(c, o)| {
+            let a = c * TET_CHUNK;
+            let b = a + o.len();
+            let lo = which.partition_point(|&t| (t as usize) < a);
+            let hi = lo + which[lo..].partition_point(|&t| (t as usize) < b);
+            for &t in &which[lo..hi] {
+                let t = t as usize;
+                o[t - a] = tet_strain_at(n, x0, &tets[t], v0[t], u);
+            }
         });
 }

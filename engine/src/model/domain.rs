@@ -46,7 +46,8 @@ pub struct Domain {
     pub(crate) tets: Vec<[u32; 4]>,
     /// Reference volumes of `tets` [m³].
     pub(crate) tet_volume: Vec<f64>,
-    /// Volumetric strain per tet.
+    /// Volumetric strain ε_V [-] per tet at the displacement of the last force evaluation (in
+    /// a distributed run current only for the tets of [`Domain::needed_tets`]).
     pub(crate) eps_v: Vec<f64>,
     /// Per tet: S_t = Σ_f A_f ℓ_f t_V,f [N·m] of the last force evaluation, the resultant of
     /// the volumetric stresses of its facets (empty unless a material of the domain has
@@ -79,8 +80,25 @@ pub struct Domain {
     pub(crate) initial_velocity: Vec<(usize, f64)>,
     /// Coulomb friction of sliding platens on the domain's particles (model order).
     pub friction: Vec<FrictionDof>,
-    /// A distributed run's exchange of chunk results ([`Domain::set_exchange`]).
-    exchange: std::sync::OnceLock<Arc<dyn crate::dist::ChunkExchange>>,
+    /// A distributed run's exchange of chunk results and this rank's share of the tets
+    /// ([`Domain::set_exchange`]).
+    share: std::sync::OnceLock<RankShare>,
+}
+
+/// What a domain of one rank of a distributed run keeps besides the full model: its exchange
+/// and which tets' ε_V it computes (those its own chunks' facets read).
+struct RankShare {
+    /// The exchange of chunk results.
+    exchange: Arc<dyn crate::dist::ChunkExchange>,
+    /// The tets whose ε_V this rank computes at each force evaluation, ascending, each once:
+    /// every tet a facet of a chunk it owns reads (and any tet no facet reads).
+    needed_tets: Vec<u32>,
+    /// Every tet once, chunk by chunk: under the first chunk (chunk order) whose facets read
+    /// it, so the chunk's owner computes it (a tet no facet reads, which every rank computes,
+    /// under no chunk). The layout of the checkpoint's gather of ε_V.
+    tet_order: Vec<u32>,
+    /// Per chunk: its tets' positions in `tet_order` (ascending, disjoint).
+    tet_spans: Vec<Range<usize>>,
 }
 
 impl Domain {
@@ -147,19 +165,113 @@ impl Domain {
             initial_velocity: initial_velocities(model, &numbering),
             friction: friction_dofs(model, &numbering),
             global: numbering.global,
-            exchange: std::sync::OnceLock::new(),
+            share: std::sync::OnceLock::new(),
         }
     }
 
     /// Make this domain one rank's share of a distributed run: from now on its force
     /// evaluations and stored-energy passes evaluate only the chunks `x` says this rank owns
     /// and get the other chunks' slot forces and energy partials from `x` (a collective call on
-    /// every rank). Returns `x` back if an exchange was set already.
+    /// every rank). It also computes the volumetric strains ε_V of only the tets its own
+    /// chunks' facets read ([`Domain::needed_tets`], listed here once); the others' stay as
+    /// they were, and a checkpoint gathers them from the ranks that compute them
+    /// ([`Domain::volumetric_strain_state`]). Returns `x` back if an exchange was set already.
     pub fn set_exchange(
         &self,
         x: Arc<dyn crate::dist::ChunkExchange>,
     ) -> Result<(), Arc<dyn crate::dist::ChunkExchange>> {
-        self.exchange.set(x)
+        if self.share.get().is_some() {
+            return Err(x);
+        }
+        let share = self.rank_share(x);
+        self.share.set(share).map_err(|s| s.exchange)
+    }
+
+    /// The share of the tets of the rank that `x` describes (see [`RankShare`]).
+    fn rank_share(&self, x: Arc<dyn crate::dist::ChunkExchange>) -> RankShare {
+        let nt = self.tets.len();
+        let chunks = self.chunk_spans(|_, a, b| a..b);
+        let mut needed = vec![false; nt];
+        let mut first = vec![u32::MAX; nt];
+        for (c, r) in chunks.iter().enumerate() {
+            let mine = x.owns(c);
+            for &t in &self.facets.tet[r.clone()] {
+                if t == NO_TET || t as usize >= nt {
+                    continue;
+                }
+                needed[t as usize] |= mine;
+                if first[t as usize] == u32::MAX {
+                    first[t as usize] = c as u32;
+                }
+            }
+        }
+        // A tet no facet reads (the domain's tets are those of its facets: none) is computed
+        // by every rank, so every rank has the single-process value without a gather.
+        let needed_tets: Vec<u32> = (0..nt as u32)
+            .filter(|&t| needed[t as usize] || first[t as usize] == u32::MAX)
+            .collect();
+        // Counting sort of the tets by their first chunk (ascending tets within a chunk).
+        let mut start = vec![0usize; chunks.len() + 1];
+        for &c in first.iter().filter(|&&c| c != u32::MAX) {
+            start[c as usize + 1] += 1;
+        }
+        for c in 0..chunks.len() {
+            start[c + 1] += start[c];
+        }
+        let tet_spans: Vec<Range<usize>> = start.windows(2).map(|w| w[0]..w[1]).collect();
+        let mut at = start;
+        let mut tet_order = vec![0u32; at[chunks.len()]];
+        for (t, &c) in first.iter().enumerate() {
+            if c != u32::MAX {
+                tet_order[at[c as usize]] = t as u32;
+                at[c as usize] += 1;
+            }
+        }
+        RankShare {
+            exchange: x,
+            needed_tets,
+            tet_order,
+            tet_spans,
+        }
+    }
+
+    /// In a distributed run ([`Domain::set_exchange`]): the tets whose volumetric strain ε_V
+    /// this rank computes at each force evaluation, ascending, each once — every tet that a
+    /// facet of a chunk this rank owns reads (`facets.tet`). `None` for a single process,
+    /// which computes every tet's.
+    pub fn needed_tets(&self) -> Option<&[u32]> {
+        self.share.get().map(|s| &s.needed_tets[..])
+    }
+
+    /// The volumetric strain ε_V [-] of every tet at the displacement of the last force
+    /// evaluation (zero before the first), indexed by the facets' `tet`. In a distributed run
+    /// only the values of [`Domain::needed_tets`] are current on this rank (the others keep
+    /// what they had: zero, or a restored checkpoint's).
+    pub fn volumetric_strains(&self) -> &[f64] {
+        &self.eps_v
+    }
+
+    /// The volumetric strains ε_V [-] a checkpoint holds ([`crate::checkpoint::save_domain`]):
+    /// every tet's at the last force evaluation — in a distributed run gathered from the
+    /// ranks that compute them (each tet from the owner of the first chunk whose facets read
+    /// it, [`crate::dist::ChunkExchange::gather_chunks`], a collective every rank joins), so
+    /// that the rank that writes the checkpoint (rank 0) has the single-process array (the
+    /// other ranks' copies may hold stale values).
+    pub fn volumetric_strain_state(&self) -> Vec<f64> {
+        let Some(s) = self.share.get() else {
+            return self.eps_v.clone();
+        };
+        let mut packed: Vec<f64> = s
+            .tet_order
+            .iter()
+            .map(|&t| self.eps_v[t as usize])
+            .collect();
+        s.exchange.gather_chunks(&mut packed, &s.tet_spans);
+        let mut out = self.eps_v.clone();
+        for (&t, &e) in s.tet_order.iter().zip(&packed) {
+            out[t as usize] = e;
+        }
+        out
     }
 
     /// Set the initial velocities of this domain in `v` (prescribed DOFs are set afterwards
@@ -210,7 +322,7 @@ impl Domain {
             dt,
             ndof: self.ndof,
             parallel,
-            owner: self.exchange.get().map(|x| &**x),
+            owner: self.share.get().map(|s| &*s.exchange),
         };
         let want = *self.energy_wanted.get_mut();
         let partial = self
@@ -234,8 +346,8 @@ impl Domain {
                 .range_forces(index, r, mat, &input, sigma, history, tv, energy, want);
         }
         self.energy_fresh = want;
-        if let Some(x) = self.exchange.get() {
-            x.exchange(
+        if let Some(s) = self.share.get() {
+            s.exchange.exchange(
                 Some(self.assembly.slot_forces_mut()),
                 &mut self.facet_tv,
                 partial,
@@ -256,7 +368,7 @@ impl Domain {
 
     /// The exchange of a distributed run, if one is set ([`Domain::set_exchange`]).
     pub(crate) fn exchange(&self) -> Option<&dyn crate::dist::ChunkExchange> {
-        self.exchange.get().map(|x| &**x)
+        self.share.get().map(|s| &*s.exchange)
     }
 
     /// Per chunk (chunk order): its facets' values in the per-facet A ℓ t_V buffer that
@@ -356,9 +468,27 @@ impl Domain {
             .store(yes, std::sync::atomic::Ordering::Relaxed);
     }
 
-    /// ε_V of every tet at displacement `u` (nothing without tets).
+    /// ε_V of every tet at displacement `u` (nothing without tets); in a distributed run of
+    /// the tets of [`Domain::needed_tets`] only (the same bits for each of them).
     fn update_volumetric_strains(&mut self, u: &[f64], parallel: bool) {
         if self.tets.is_empty() {
+            return;
+        }
+        if let Some(s) = self.share.get() {
+            let f = if parallel {
+                crate::kinematics::volumetric_strains_of_par
+            } else {
+                crate::kinematics::volumetric_strains_of
+            };
+            f(
+                self.ndof,
+                &self.x0,
+                &self.tets,
+                &self.tet_volume,
+                u,
+                &s.needed_tets,
+                &mut self.eps_v,
+            );
             return;
         }
         let f = if parallel {
@@ -413,7 +543,7 @@ impl Domain {
         for (r, rc) in self.ranges.iter().zip(&self.assembly.ranges) {
             let mat = &*self.materials[r.material];
             let h = mat.history_len();
-            let owner = self.exchange.get();
+            let owner = self.exchange();
             let one = |c: usize, e: &mut f64| {
                 if owner.is_some_and(|x| !x.owns(rc.first_chunk + c)) {
                     return;
@@ -436,7 +566,7 @@ impl Domain {
                 mine.iter_mut().enumerate().for_each(|(c, e)| one(c, e));
             }
         }
-        if let Some(x) = self.exchange.get() {
+        if let Some(x) = self.exchange() {
             x.exchange(None, &mut [], &mut partial, true);
         }
         partial.iter().sum()
@@ -776,7 +906,7 @@ impl Clone for Domain {
             tet_sum: self.tet_sum.clone(),
             facet_tv: self.facet_tv.clone(),
             // A copy is examined on its own: it takes part in no distributed run.
-            exchange: std::sync::OnceLock::new(),
+            share: std::sync::OnceLock::new(),
             assembly: self.assembly.clone(),
             force_stats: self.force_stats,
             energy_scratch: std::sync::Mutex::new(scratch),
