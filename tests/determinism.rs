@@ -28,39 +28,47 @@ static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
 static LIVE: AtomicI64 = AtomicI64::new(0);
 
 thread_local! {
-    /// Whether this thread's allocations are counted in [`ALLOCATIONS`]: the test threads
-    /// (from [`serial`]) and the workers of the pools the tests step on, not the harness's
-    /// own threads, which start the next test (and allocate) at any moment.
+    /// Whether this thread's allocations are counted in [`ALLOCATIONS`] and [`LIVE`]: the test
+    /// threads (from [`serial`]) and the workers of the pools the tests step on, not the
+    /// harness's own threads, which start the next test (and allocate) at any moment, nor
+    /// other threads the engine may start (the snapshot writer: these tests write none).
     static COUNTED: Cell<bool> = const { Cell::new(false) };
 }
 
-/// One allocation, counted if this thread is (a const-initialised `Cell` has no destructor,
-/// so it is readable even while the thread exits).
-fn count() {
-    if COUNTED.try_with(Cell::get).unwrap_or(false) {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-    }
+/// Whether this thread counts (a const-initialised `Cell` has no destructor, so it is
+/// readable even while the thread exits).
+fn counted() -> bool {
+    COUNTED.try_with(Cell::get).unwrap_or(false)
 }
 
-// SAFETY: forwards every call to the system allocator unchanged; only counts.
+// SAFETY: forwards every call to the system allocator unchanged; only counts, and only on
+// the threads that count (`LIVE` too: the harness's threads would disturb it as much).
 unsafe impl GlobalAlloc for CountingAlloc {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        LIVE.fetch_add(layout.size() as i64, Ordering::Relaxed);
+        if counted() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+            LIVE.fetch_add(layout.size() as i64, Ordering::Relaxed);
+        }
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        LIVE.fetch_sub(layout.size() as i64, Ordering::Relaxed);
+        if counted() {
+            LIVE.fetch_sub(layout.size() as i64, Ordering::Relaxed);
+        }
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        LIVE.fetch_add(layout.size() as i64, Ordering::Relaxed);
+        if counted() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+            LIVE.fetch_add(layout.size() as i64, Ordering::Relaxed);
+        }
         unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        LIVE.fetch_add(new_size as i64 - layout.size() as i64, Ordering::Relaxed);
+        if counted() {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+            LIVE.fetch_add(new_size as i64 - layout.size() as i64, Ordering::Relaxed);
+        }
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -85,19 +93,24 @@ fn pool2() -> &'static rayon::ThreadPool {
 /// Held by every test of this file: counting needs no other test allocating meanwhile.
 static SERIAL: Mutex<()> = Mutex::new(());
 
-/// Takes [`SERIAL`] for a test, counts the test thread's allocations from now on, and (once)
-/// builds the global pool with workers whose allocations count.
-fn serial() -> MutexGuard<'static, ()> {
-    static GLOBAL: std::sync::Once = std::sync::Once::new();
-    GLOBAL.call_once(|| {
-        rayon::ThreadPoolBuilder::new()
-            .start_handler(|_| COUNTED.set(true))
-            .build_global()
-            .expect("the global pool is built here first")
-    });
+/// A test's hold of [`SERIAL`]; while it is held the test thread counts.
+struct Serial(#[allow(dead_code)] MutexGuard<'static, ()>);
+
+impl Drop for Serial {
+    /// The thread stops counting before the lock is released (the harness's work on it after
+    /// the test, or its unwinding, must not land in the next test's count).
+    fn drop(&mut self) {
+        COUNTED.set(false);
+    }
+}
+
+/// Takes [`SERIAL`] for a test and makes the test thread and every worker of the global pool
+/// count (whoever built that pool; the tests' own pools mark theirs at start).
+fn serial() -> Serial {
     let g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    rayon::broadcast(|_| COUNTED.set(true));
     COUNTED.set(true);
-    g
+    Serial(g)
 }
 
 /// An LDPM prism (about 2·10³ particles, 10⁵ facets, 9·10³ tets) pulled at the top at 2 m/s:

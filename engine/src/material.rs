@@ -407,11 +407,41 @@ fn update_chunk_impl<M: Material + ?Sized, const N: usize, const ENERGY: bool>(
     }
 }
 
-/// [`MaterialKernel::update_chunk`] compiled for processors with AVX2 (x86-64-v3): the same
-/// code with the wider instruction set (three-operand forms, 256-bit moves). Rust never fuses
-/// a multiply and an add into one rounding unless asked (`mul_add`), and the AVX forms of the
-/// scalar and packed operations round as the SSE2 ones do, so the results are the same bits
-/// as the baseline build (checked by the history-guard on every scene).
+/// Set by [`use_baseline_kernel`]: the baseline build of the force kernel even where AVX2 is
+/// available.
+static BASELINE_KERNEL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Run the force kernel's baseline build (`true`) or, where the processor has AVX2, its AVX2
+/// build (`false`, the default), for the whole process: for the tests that compare the two
+/// builds bit for bit.
+#[doc(hidden)]
+pub fn use_baseline_kernel(baseline: bool) {
+    BASELINE_KERNEL.store(baseline, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether [`MaterialKernel::update_chunk`] runs its AVX2 build: the processor has AVX and
+/// AVX2 (std caches the answer) and [`use_baseline_kernel`] did not ask for the baseline.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub fn avx2_kernel() -> bool {
+    !BASELINE_KERNEL.load(std::sync::atomic::Ordering::Relaxed)
+        && std::arch::is_x86_feature_detected!("avx")
+        && std::arch::is_x86_feature_detected!("avx2")
+}
+
+/// Whether [`MaterialKernel::update_chunk`] runs an AVX2 build: never off x86-64.
+#[cfg(not(target_arch = "x86_64"))]
+#[inline]
+pub fn avx2_kernel() -> bool {
+    false
+}
+
+/// [`MaterialKernel::update_chunk`] compiled with AVX and AVX2 enabled (only those; not FMA):
+/// the same code with the wider instruction set (three-operand forms, 256-bit moves). Rust
+/// never fuses a multiply and an add into one rounding unless asked (`mul_add`), and the AVX
+/// forms of the scalar and packed operations round as the SSE2 ones do, so the results are
+/// the same bits as the baseline build (`tests/avx2_kernel.rs`, and the history-guard on
+/// every scene).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx,avx2")]
 #[allow(clippy::too_many_arguments)]
@@ -450,8 +480,8 @@ impl<M: Material> MaterialKernel for M {
     ) {
         let (h, s, v, f) = (history, sigma, volumetric, force);
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2 (checked just above).
+        if avx2_kernel() {
+            // SAFETY: the processor has AVX and AVX2 (checked by `avx2_kernel`).
             unsafe { update_chunk_avx2(self, chunk, ndof, h, s, v, f, energy) };
             return;
         }
