@@ -455,6 +455,23 @@ unsafe fn update_chunk_avx2<M: Material + ?Sized>(
     f: &mut [f64],
     energy: Option<&mut f64>,
 ) {
+    update_chunk_for(law, c, ndof, h, s, v, f, energy);
+}
+
+/// [`update_chunk_impl`] for the DOFs per particle `ndof` and with or without the energy: the
+/// one body of both builds of [`MaterialKernel::update_chunk`] (inlined into each).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn update_chunk_for<M: Material + ?Sized>(
+    law: &M,
+    c: &Chunk<'_>,
+    ndof: usize,
+    h: &mut [f64],
+    s: &mut [[f64; 3]],
+    v: &mut [f64],
+    f: &mut [f64],
+    energy: Option<&mut f64>,
+) {
     match (ndof, energy) {
         (3, None) => update_chunk_impl::<M, 3, false>(law, c, h, s, v, f, &mut 0.0),
         (6, None) => update_chunk_impl::<M, 6, false>(law, c, h, s, v, f, &mut 0.0),
@@ -485,13 +502,7 @@ impl<M: Material> MaterialKernel for M {
             unsafe { update_chunk_avx2(self, chunk, ndof, h, s, v, f, energy) };
             return;
         }
-        match (ndof, energy) {
-            (3, None) => update_chunk_impl::<M, 3, false>(self, chunk, h, s, v, f, &mut 0.0),
-            (6, None) => update_chunk_impl::<M, 6, false>(self, chunk, h, s, v, f, &mut 0.0),
-            (3, Some(e)) => update_chunk_impl::<M, 3, true>(self, chunk, h, s, v, f, e),
-            (6, Some(e)) => update_chunk_impl::<M, 6, true>(self, chunk, h, s, v, f, e),
-            _ => unreachable!("ndof is 3 or 6"),
-        }
+        update_chunk_for(self, chunk, ndof, h, s, v, f, energy);
     }
 
     fn stored_energy(
