@@ -28,8 +28,12 @@
 
 use crate::cli::Failure;
 use crate::summary_text;
-use ldpm_engine::dist::{partition, ChunkExchange, ForcePlan, LevelView};
+use ldpm_engine::dist::rebalance::chunk_order;
+use ldpm_engine::dist::{
+    partition, ChunkExchange, ChunkMove, ForcePlan, LevelView, Owners, Rebalance,
+};
 use ldpm_engine::exec::Exec;
+use ldpm_engine::model::Assembly;
 use ldpm_engine::registry::Registry;
 use ldpm_engine::run::{self, RunOptions, Status};
 use mpi::datatype::PartitionMut;
@@ -66,6 +70,8 @@ pub struct RunArgs {
     pub profile: bool,
     /// `--stop-after`.
     pub stop_after: Option<u64>,
+    /// `--rebalance-every` [macro steps] (0: never).
+    pub rebalance_every: u64,
 }
 
 /// `ldpm run` under an MPI launcher: `None` when the world has one rank (the caller runs the
@@ -101,7 +107,7 @@ pub fn run(args: &RunArgs, reg: &Registry, exec: &Exec) -> Option<Result<(), Fai
             code: 1,
         }),
         Ok((prep, signal)) => {
-            let ready = distribute(prep, signal, &world, rank, size);
+            let ready = distribute(prep, args.rebalance_every, signal, &world, rank, size);
             distributed(args, exec, &world, rank, ready)
         }
     };
@@ -211,6 +217,7 @@ fn load(
 /// exchange duplicates the world communicator).
 fn distribute(
     prep: crate::Prepared,
+    rebalance_every: u64,
     signal: &'static AtomicI32,
     world: &SimpleCommunicator,
     rank: usize,
@@ -260,9 +267,24 @@ fn distribute(
             facets,
             particles,
         });
-        for (p, owners) in parts.iter().zip(&d.chunk_owner) {
+        // Rebalancing: a decision every `rebalance_every` macro steps, counted in the force
+        // evaluations of each part; LDPM_REBALANCE_ROTATE=1 (tests) moves every chunk each time.
+        let rotate = std::env::var_os("LDPM_REBALANCE_ROTATE").is_some_and(|v| v == "1");
+        for ((p, owners), level) in parts.iter().zip(&d.chunk_owner).zip(&levels) {
+            let rebalance = Rebalance {
+                every: rebalance_every * u64::from(level.evaluations),
+                rotate,
+                ..Rebalance::default()
+            };
             let x = Arc::new(MpiExchange::new(
-                world, rank, size, p.domain, owners, signal,
+                world,
+                rank,
+                size,
+                p.domain,
+                owners,
+                chunk_order(level),
+                rebalance,
+                signal,
             ));
             exchanges.push(x.clone());
             assert!(
@@ -314,6 +336,7 @@ fn distributed(
             t.sent += st.sent;
             t.received += st.received;
             t.seconds += st.seconds;
+            t.moved += st.moved;
         }
         eprintln!(
             "distributed: rank 0 per macro step: {:.1} exchanges, {} bytes sent, {} bytes received, {:.3e} s in them",
@@ -322,6 +345,20 @@ fn distributed(
             8 * t.received / taken,
             t.seconds / taken as f64
         );
+        if args.rebalance_every > 0 {
+            let (mut decisions, mut cuts, mut chunks) = (0, 0, 0);
+            for x in &exchanges {
+                let r = x.owners.stats();
+                decisions += r.decisions;
+                cuts += r.rebalances;
+                chunks += r.chunks_moved;
+            }
+            eprintln!(
+                "distributed: rebalancing every {} macro steps: {decisions} decisions, {cuts} new cuts, {chunks} chunks moved, rank 0 received {} bytes of chunk state",
+                args.rebalance_every,
+                8 * t.moved
+            );
+        }
     }
     let code = match s.status {
         Status::Completed => 0,
@@ -388,6 +425,8 @@ struct ExchangeStats {
     sent: u64,
     received: u64,
     seconds: f64,
+    /// Values received in rebalancing moves and snapshot pieces' state.
+    moved: u64,
 }
 
 /// Held around every MPI call of the exchanges (all domains' alike): at thread level
@@ -402,54 +441,96 @@ static MPI_CALLS: Mutex<()> = Mutex::new(());
 // evaluation runs.
 unsafe impl Send for Inner {}
 
-/// [`ChunkExchange`] over MPI: one `MPI_Allgatherv` per force evaluation or stored-energy pass.
-struct MpiExchange {
-    rank: usize,
-    /// Per chunk: whether this rank owns it.
-    owned: Vec<bool>,
+/// What the exchange of one domain sends where, a function of the chunk owners (rebuilt when
+/// rebalancing moves chunks).
+struct Layout {
     /// Per rank: its chunks, ascending.
     chunks: Vec<Vec<usize>>,
     /// The force values each rank sends (boundary slots and interior particles' sums).
     plan: ForcePlan,
+    /// Per rank: A ℓ t_V values of its chunks (sent with the slot forces).
+    tv_len: Vec<usize>,
+}
+
+impl Layout {
+    fn new(
+        assembly: &Assembly,
+        ndof: usize,
+        owners: &[u32],
+        size: usize,
+        tv_spans: &[Range<usize>],
+    ) -> Self {
+        let plan = ForcePlan::new(assembly, owners, size, ndof);
+        let mut chunks = vec![Vec::new(); size];
+        for (c, &o) in owners.iter().enumerate() {
+            chunks[o as usize].push(c);
+        }
+        let tv_len: Vec<usize> = chunks
+            .iter()
+            .map(|cs| cs.iter().map(|&c| tv_spans[c].len()).sum())
+            .collect();
+        Layout {
+            chunks,
+            plan,
+            tv_len,
+        }
+    }
+
+    /// Values of the largest exchange (forces, A ℓ t_V, energy partials or chunk times, the
+    /// signals).
+    fn total(&self, size: usize) -> usize {
+        (0..size).map(|r| self.plan.len(r)).sum::<usize>()
+            + self.tv_len.iter().sum::<usize>()
+            + self.chunks.iter().map(Vec::len).sum::<usize>() * 2
+            + size
+    }
+}
+
+/// [`ChunkExchange`] over MPI: one `MPI_Allgatherv` per force evaluation or stored-energy pass.
+struct MpiExchange {
+    rank: usize,
+    size: usize,
+    /// The chunk owners, which rebalancing may change ([`Owners`]).
+    owners: Owners,
+    /// What goes where under the current owners.
+    layout: Mutex<Layout>,
+    /// The domain's assembly slots, for [`Layout::new`] after a rebalance.
+    assembly: Assembly,
+    /// DOFs per particle.
+    ndof: usize,
     /// Per chunk: its facets' A ℓ t_V in the domain's buffer (empty without a volumetric
     /// stress: [`ldpm_engine::model::Domain::chunk_tv_spans`]).
     tv_spans: Vec<Range<usize>>,
-    /// Per rank: A ℓ t_V values of its chunks (sent with the slot forces).
-    tv_len: Vec<usize>,
     /// This rank's signal flag.
     signal: &'static AtomicI32,
     inner: Mutex<Inner>,
 }
 
 impl MpiExchange {
+    #[allow(clippy::too_many_arguments)]
     fn new(
         world: &SimpleCommunicator,
         rank: usize,
         size: usize,
         domain: &ldpm_engine::model::Domain,
         owners: &[u32],
+        order: Vec<u32>,
+        rebalance: Rebalance,
         signal: &'static AtomicI32,
     ) -> Self {
-        let plan = ForcePlan::new(&domain.assembly, owners, size, domain.ndof);
-        let mut chunks = vec![Vec::new(); size];
-        for (c, &o) in owners.iter().enumerate() {
-            chunks[o as usize].push(c);
-        }
         let tv_spans = domain.chunk_tv_spans();
-        let tv_len: Vec<usize> = chunks
-            .iter()
-            .map(|cs| cs.iter().map(|&c| tv_spans[c].len()).sum())
-            .collect();
-        let total = (0..size).map(|r| plan.len(r)).sum::<usize>()
-            + tv_len.iter().sum::<usize>()
-            + owners.len()
-            + size;
+        let layout = Layout::new(&domain.assembly, domain.ndof, owners, size, &tv_spans);
+        let total = layout.total(size);
+        // The assembly's layout without its scratch buffers (a rebalance needs only the slots).
+        let assembly = domain.assembly.layout_only();
         MpiExchange {
             rank,
-            owned: owners.iter().map(|&o| o as usize == rank).collect(),
-            plan,
+            size,
+            owners: Owners::new(rank as u32, size, owners, order, rebalance),
+            layout: Mutex::new(layout),
+            assembly,
+            ndof: domain.ndof,
             tv_spans,
-            tv_len,
             signal,
             inner: Mutex::new(Inner {
                 comm: world.duplicate(),
@@ -459,14 +540,81 @@ impl MpiExchange {
                 displs: vec![0; size],
                 stats: ExchangeStats::default(),
             }),
-            chunks,
         }
     }
 }
 
 impl ChunkExchange for MpiExchange {
     fn owns(&self, chunk: usize) -> bool {
-        self.owned[chunk]
+        self.owners.owns(chunk)
+    }
+
+    fn owners(&self) -> Option<&Owners> {
+        Some(&self.owners)
+    }
+
+    /// One `MPI_Allgatherv`: each rank sends the values of the chunks it gives away, in the
+    /// order of `moves`; each keeps those it receives.
+    fn send_chunks(&self, data: &[f64], spans: &[Range<usize>], moves: &[ChunkMove]) -> Vec<f64> {
+        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let me = self.rank as u32;
+        let send: Vec<f64> = moves
+            .iter()
+            .filter(|m| m.from == me)
+            .flat_map(|m| data[spans[m.chunk as usize].clone()].iter().copied())
+            .collect();
+        let count =
+            |n: usize| Count::try_from(n).expect("a rebalance moves at most 2^31 - 1 values");
+        let mut lens = vec![0usize; self.size];
+        for m in moves {
+            lens[m.from as usize] += spans[m.chunk as usize].len();
+        }
+        let counts: Vec<Count> = lens.iter().map(|&n| count(n)).collect();
+        let mut displs = Vec::with_capacity(self.size);
+        let mut at = 0;
+        for &n in &lens {
+            displs.push(count(at));
+            at += n;
+        }
+        let mut recv = vec![0.0; at];
+        {
+            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+            guard.comm.all_gather_varcount_into(&send[..], &mut part);
+        }
+        guard.stats.moved += (at - send.len()) as u64;
+        let mut pos: Vec<usize> = displs.iter().map(|&d| d as usize).collect();
+        let mut out = Vec::new();
+        for m in moves {
+            let n = spans[m.chunk as usize].len();
+            let p = &mut pos[m.from as usize];
+            if m.to == me {
+                out.extend_from_slice(&recv[*p..*p + n]);
+            }
+            *p += n;
+        }
+        out
+    }
+
+    fn commit_moves(&self) {
+        let Some(owners) = self.owners.commit() else {
+            return;
+        };
+        let layout = Layout::new(
+            &self.assembly,
+            self.ndof,
+            &owners,
+            self.size,
+            &self.tv_spans,
+        );
+        let total = layout.total(self.size);
+        let mut inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        if inner.recv.len() < total {
+            inner.recv.resize(total, 0.0);
+        }
+        let extra = total.saturating_sub(inner.send.capacity());
+        inner.send.reserve(extra);
+        *self.layout.lock().unwrap_or_else(|e| e.into_inner()) = layout;
     }
 
     fn exchange(
@@ -478,6 +626,12 @@ impl ChunkExchange for MpiExchange {
     ) {
         let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
         let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let layout = self.layout.lock().unwrap_or_else(|e| e.into_inner());
+        let Layout {
+            chunks,
+            plan,
+            tv_len,
+        } = &*layout;
         let Inner {
             comm,
             send,
@@ -490,10 +644,12 @@ impl ChunkExchange for MpiExchange {
         let forces = slot_forces.is_some();
         // The A ℓ t_V of the facets with a volumetric stress ride with the forces.
         let tv = forces && !facet_tv.is_empty();
+        // Every so many force evaluations the chunk times ride along too (rebalancing).
+        let times = forces && self.owners.due();
         send.clear();
-        let mine = &self.chunks[self.rank];
+        let mine = &chunks[self.rank];
         if let Some(sf) = &slot_forces {
-            self.plan.pack(self.rank, sf, send);
+            plan.pack(self.rank, sf, send);
         }
         if tv {
             for &c in mine {
@@ -503,12 +659,17 @@ impl ChunkExchange for MpiExchange {
         if with_energy {
             send.extend(mine.iter().map(|&c| energy[c]));
         }
+        if times {
+            // Nanoseconds, exact in an f64 below 2^53 ns (104 days).
+            send.extend(self.owners.take_times().into_iter().map(|n| n as f64));
+        }
         send.push(f64::from(self.signal.load(Ordering::SeqCst)));
         let mut at = 0;
-        for (r, cs) in self.chunks.iter().enumerate() {
-            let n = if forces { self.plan.len(r) } else { 0 }
-                + if tv { self.tv_len[r] } else { 0 }
+        for (r, cs) in chunks.iter().enumerate() {
+            let n = if forces { plan.len(r) } else { 0 }
+                + if tv { tv_len[r] } else { 0 }
                 + if with_energy { cs.len() } else { 0 }
+                + if times { cs.len() } else { 0 }
                 + 1;
             counts[r] = Count::try_from(n).expect("an exchange sends at most 2^31 - 1 values");
             displs[r] = Count::try_from(at).expect("an exchange moves at most 2^31 - 1 values");
@@ -520,12 +681,20 @@ impl ChunkExchange for MpiExchange {
         }
         let mut agreed = 0;
         let mut slot_forces = slot_forces;
-        for (r, cs) in self.chunks.iter().enumerate() {
+        let mut nanos = vec![0u64; if times { self.owners.len() } else { 0 }];
+        for (r, cs) in chunks.iter().enumerate() {
             let mut pos = displs[r] as usize;
+            if times {
+                // Every rank's times, its own included, for the same decision everywhere.
+                let t0 = pos + counts[r] as usize - 1 - cs.len();
+                for (k, &c) in cs.iter().enumerate() {
+                    nanos[c] = recv[t0 + k] as u64;
+                }
+            }
             if r != self.rank {
                 if let Some(sf) = slot_forces.as_deref_mut() {
-                    let n = self.plan.len(r);
-                    self.plan.unpack(r, &recv[pos..pos + n], sf);
+                    let n = plan.len(r);
+                    plan.unpack(r, &recv[pos..pos + n], sf);
                     pos += n;
                 }
                 if tv {
@@ -542,6 +711,9 @@ impl ChunkExchange for MpiExchange {
                         pos += 1;
                     }
                 }
+                if times {
+                    pos += cs.len();
+                }
             } else {
                 pos += counts[r] as usize - 1;
             }
@@ -549,6 +721,9 @@ impl ChunkExchange for MpiExchange {
         }
         if agreed != 0 {
             AGREED.store(agreed, Ordering::SeqCst);
+        }
+        if times {
+            self.owners.decide(&nanos);
         }
         stats.calls += 1;
         stats.sent += send.len() as u64;
@@ -562,7 +737,9 @@ impl ChunkExchange for MpiExchange {
     fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
         let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
         let guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
-        let mine = &self.chunks[self.rank];
+        let layout = self.layout.lock().unwrap_or_else(|e| e.into_inner());
+        let chunks = &layout.chunks;
+        let mine = &chunks[self.rank];
         let send: Vec<f64> = mine
             .iter()
             .flat_map(|&c| data[spans[c].clone()].iter().copied())
@@ -570,8 +747,7 @@ impl ChunkExchange for MpiExchange {
         let count = |n: usize| {
             Count::try_from(n).expect("a checkpoint gathers at most 2^31 - 1 values of a domain")
         };
-        let lens: Vec<usize> = self
-            .chunks
+        let lens: Vec<usize> = chunks
             .iter()
             .map(|cs| cs.iter().map(|&c| spans[c].len()).sum())
             .collect();
@@ -592,7 +768,7 @@ impl ChunkExchange for MpiExchange {
             let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
             root.gather_varcount_into_root(&send[..], &mut part);
         }
-        for (r, cs) in self.chunks.iter().enumerate() {
+        for (r, cs) in chunks.iter().enumerate() {
             if r == self.rank {
                 continue;
             }

@@ -533,68 +533,10 @@ fn snapshots_on_2_and_3_ranks_are_pieces_whose_union_is_the_single_process_snaps
         ranks(np, &["run", arg, "--out", out.to_str().unwrap()], 0);
         let h = std::fs::read_to_string(out.join("history.csv")).unwrap();
         assert!(h == history, "np {np}: history.csv differs");
-        let mut expected_files = vec![
-            "facets.pvd".to_string(),
-            "history.csv".into(),
-            "history.json".into(),
-            "particles.pvd".into(),
-        ];
-        for (series, cells, id, data) in [
-            ("facets", true, "facet_id", "PCellData"),
-            ("particles", false, "particle_id", "PPointData"),
-        ] {
-            let reference = pvd(&one.join(format!("{series}.pvd")));
-            let series_n = pvd(&out.join(format!("{series}.pvd")));
-            assert_eq!(reference.len(), 3, "{reference:?}");
-            assert_eq!(series_n.len(), 3, "np {np}: {series_n:?}");
-            for (k, ((t1, f1), (tn, fnn))) in reference.iter().zip(&series_n).enumerate() {
-                assert_eq!(t1, tn, "np {np}: {series} {k}: time");
-                assert_eq!(f1, &format!("{series}_{k:04}.vtu"));
-                assert_eq!(fnn, &format!("{series}_{k:04}.pvtu"), "np {np}");
-                let (pieces, declared) = pvtu(&out.join(fnn), data);
-                let names: Vec<String> = (0..np)
-                    .map(|r| format!("{series}_{k:04}_r{r}.vtu"))
-                    .collect();
-                assert_eq!(pieces, names, "np {np}: {fnn}");
-                expected_files.push(fnn.clone());
-                expected_files.extend(names.iter().cloned());
-                let mut files = vec![one.join(f1)];
-                files.extend(names.iter().map(|n| out.join(n)));
-                let Some(a) = vtu_arrays(&files) else {
-                    return;
-                };
-                let key = |p: &PathBuf| p.display().to_string();
-                let (whole, whole_names) = rows(&a[key(&files[0])], cells, id);
-                assert!(whole.len() > 100, "{series} {k}: {} rows", whole.len());
-                assert!(whole_names.len() >= 4, "{series}: {whole_names:?}");
-                let mut seen: Vec<Option<String>> = vec![None; whole.len()];
-                for piece in &files[1..] {
-                    let (r, piece_names) = rows(&a[key(piece)], cells, id);
-                    assert_eq!(piece_names, whole_names, "np {np}: {}", key(piece));
-                    assert!(!r.is_empty(), "np {np}: {} is empty", key(piece));
-                    for (m, v) in r {
-                        let slot = &mut seen[m as usize];
-                        assert!(slot.is_none(), "np {np}: {series} {m} in two pieces");
-                        *slot = Some(v);
-                    }
-                }
-                for (m, v) in &whole {
-                    let got = seen[*m as usize].as_ref();
-                    assert!(got.is_some(), "np {np}: {series} {m} in no piece");
-                    assert!(
-                        got == Some(v),
-                        "np {np}: {series} {m} of snapshot {k} differs"
-                    );
-                }
-                // The .pvtu declares the pieces' arrays (the single file's and the id).
-                let mut declared = declared;
-                declared.sort();
-                let mut want = whole_names.clone();
-                want.push(id.to_string());
-                want.sort();
-                assert_eq!(declared, want, "np {np}: {fnn}");
-            }
-        }
+        let Some(mut expected_files) = snapshot_pieces_are_the_single_process_rows(&one, &out, np)
+        else {
+            return;
+        };
         let mut listed: Vec<String> = std::fs::read_dir(&out)
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
@@ -654,6 +596,78 @@ fn snapshots_on_2_and_3_ranks_are_pieces_whose_union_is_the_single_process_snaps
         let b = std::fs::read(out.join(&name)).unwrap();
         assert!(a == b, "{name:?} differs after the restart");
     }
+}
+
+/// The snapshots of a distributed run of `np` ranks in `out` against the single process's in
+/// `one`: three of each series, each a `.pvtu` naming the `np` pieces, whose rows hold every
+/// facet (particle) exactly once with the single-process values (read with meshio; skipped
+/// when it is missing). Returns the files the folder should hold besides its checkpoint.
+fn snapshot_pieces_are_the_single_process_rows(
+    one: &Path,
+    out: &Path,
+    np: usize,
+) -> Option<Vec<String>> {
+    let mut expected_files = vec![
+        "facets.pvd".to_string(),
+        "history.csv".into(),
+        "history.json".into(),
+        "particles.pvd".into(),
+    ];
+    for (series, cells, id, data) in [
+        ("facets", true, "facet_id", "PCellData"),
+        ("particles", false, "particle_id", "PPointData"),
+    ] {
+        let reference = pvd(&one.join(format!("{series}.pvd")));
+        let series_n = pvd(&out.join(format!("{series}.pvd")));
+        assert_eq!(reference.len(), 3, "{reference:?}");
+        assert_eq!(series_n.len(), 3, "np {np}: {series_n:?}");
+        for (k, ((t1, f1), (tn, fnn))) in reference.iter().zip(&series_n).enumerate() {
+            assert_eq!(t1, tn, "np {np}: {series} {k}: time");
+            assert_eq!(f1, &format!("{series}_{k:04}.vtu"));
+            assert_eq!(fnn, &format!("{series}_{k:04}.pvtu"), "np {np}");
+            let (pieces, declared) = pvtu(&out.join(fnn), data);
+            let names: Vec<String> = (0..np)
+                .map(|r| format!("{series}_{k:04}_r{r}.vtu"))
+                .collect();
+            assert_eq!(pieces, names, "np {np}: {fnn}");
+            expected_files.push(fnn.clone());
+            expected_files.extend(names.iter().cloned());
+            let mut files = vec![one.join(f1)];
+            files.extend(names.iter().map(|n| out.join(n)));
+            let a = vtu_arrays(&files)?;
+            let key = |p: &PathBuf| p.display().to_string();
+            let (whole, whole_names) = rows(&a[key(&files[0])], cells, id);
+            assert!(whole.len() > 100, "{series} {k}: {} rows", whole.len());
+            assert!(whole_names.len() >= 4, "{series}: {whole_names:?}");
+            let mut seen: Vec<Option<String>> = vec![None; whole.len()];
+            for piece in &files[1..] {
+                let (r, piece_names) = rows(&a[key(piece)], cells, id);
+                assert_eq!(piece_names, whole_names, "np {np}: {}", key(piece));
+                assert!(!r.is_empty(), "np {np}: {} is empty", key(piece));
+                for (m, v) in r {
+                    let slot = &mut seen[m as usize];
+                    assert!(slot.is_none(), "np {np}: {series} {m} in two pieces");
+                    *slot = Some(v);
+                }
+            }
+            for (m, v) in &whole {
+                let got = seen[*m as usize].as_ref();
+                assert!(got.is_some(), "np {np}: {series} {m} in no piece");
+                assert!(
+                    got == Some(v),
+                    "np {np}: {series} {m} of snapshot {k} differs"
+                );
+            }
+            // The .pvtu declares the pieces' arrays (the single file's and the id).
+            let mut declared = declared;
+            declared.sort();
+            let mut want = whole_names.clone();
+            want.push(id.to_string());
+            want.sort();
+            assert_eq!(declared, want, "np {np}: {fnn}");
+        }
+    }
+    Some(expected_files)
 }
 
 /// A checkpoint that cannot be used (here not one) is refused before the time loop on every
@@ -854,4 +868,94 @@ fn a_bad_scene_gives_the_single_process_message_once() {
         assert_eq!(stderr.matches(msg).count(), 1, "np {np}: {stderr}");
         assert_eq!(stderr.matches("status: ").count(), 1, "np {np}: {stderr}");
     }
+}
+
+/// The new cuts a distributed run's rank 0 reports (`distributed: rebalancing …`).
+fn new_cuts(stderr: &str) -> u64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("distributed: rebalancing every"))
+        .unwrap_or_else(|| panic!("no rebalancing line: {stderr}"));
+    let (before, _) = line.split_once(" new cuts").unwrap();
+    before.rsplit(' ').next().unwrap().parse().unwrap()
+}
+
+/// Rebalancing moves chunks between ranks during the run (here every chunk, to the next rank,
+/// every 3 macro steps: `LDPM_REBALANCE_ROTATE=1`, the migration's worst case, with the
+/// history and tractions of every chunk sent each time), and the outputs stay the
+/// single-process ones: history.csv on 2 and 3 ranks for GC on two levels (the cracking prism,
+/// with snapshots whose pieces, those of the first partition, still hold every facet once with
+/// the single-process values), PH and the Polymer prism with GC (volumetric stresses; the
+/// needed tets follow the chunks); the checkpoint of a 3-rank Polymer run stopped after 40
+/// steps is the single-process file byte for byte. Without the rotation, the measured-cost
+/// rebalancing of a default run is covered by every other test here (`--rebalance-every 5`).
+#[test]
+fn chunks_moved_between_ranks_during_the_run_keep_the_single_process_outputs() {
+    let dir = scratch("rebalance");
+    let snaps = dir.join("snaps.ron");
+    let t = std::fs::read_to_string(data("prism-crack-gc.ron"))
+        .unwrap()
+        .replace("history_every: 10", "history_every: 10, snapshots: 3");
+    std::fs::write(&snaps, t).unwrap();
+    let rotated = |np: usize, args: &[&str], code: i32| {
+        let o = mpirun(np, args)
+            .env("LDPM_REBALANCE_ROTATE", "1")
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(code), "np {np}: {}", text(&o));
+        let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(new_cuts(&stderr) >= 5, "np {np}: {stderr}");
+        o
+    };
+    for (name, scene) in [
+        ("gc", snaps.clone()),
+        ("ph", data("prism-crack-ph.ron")),
+        ("polymer", data("polymer-gc.ron")),
+    ] {
+        let arg = scene.to_str().unwrap();
+        let one = dir.join(format!("{name}-single"));
+        single(&["run", arg, "--out", one.to_str().unwrap()], 0);
+        let history = std::fs::read_to_string(one.join("history.csv")).unwrap();
+        for np in [2, 3] {
+            let out = dir.join(format!("{name}-np{np}"));
+            let o = out.to_str().unwrap();
+            rotated(np, &["run", arg, "--out", o, "--rebalance-every", "3"], 0);
+            let h = std::fs::read_to_string(out.join("history.csv")).unwrap();
+            assert!(h == history, "{name}, np {np}: history.csv differs");
+            if name == "gc" {
+                snapshot_pieces_are_the_single_process_rows(&one, &out, np);
+            }
+        }
+    }
+    let arg = data("polymer-gc.ron");
+    let arg = arg.to_str().unwrap();
+    let ck = |out: &Path| std::fs::read(out.join("checkpoint.ldpmck")).unwrap();
+    let one = dir.join("stop-single");
+    single(
+        &[
+            "run",
+            arg,
+            "--out",
+            one.to_str().unwrap(),
+            "--stop-after",
+            "40",
+        ],
+        128,
+    );
+    let three = dir.join("stop-np3");
+    let args = [
+        "run",
+        arg,
+        "--out",
+        three.to_str().unwrap(),
+        "--stop-after",
+        "40",
+        "--rebalance-every",
+        "3",
+    ];
+    rotated(3, &args, 128);
+    assert!(
+        ck(&one) == ck(&three),
+        "the checkpoint after chunks moved differs from one process's"
+    );
 }

@@ -246,6 +246,14 @@ pub trait Stepper: Send {
     fn restore(&mut self, _r: &mut Reader<'_>) -> Result<(), CheckpointError> {
         Err(CheckpointError::Unsupported)
     }
+    /// Call `f` on every part's domain, mutably, in part order: the run loop calls
+    /// [`crate::model::Domain::make_pending_moves`] on each between two macro steps (a
+    /// distributed run moving assembly chunks between ranks, [`crate::dist::rebalance`]), when
+    /// no saved copy of a domain's facet state is pending inside the stepper. The default
+    /// (none) keeps the chunks where the first partition put them. Must not allocate.
+    fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut crate::model::Domain)) {
+        let _ = f;
+    }
 }
 
 impl<S: Stepper + ?Sized> Stepper for Box<S> {
@@ -281,6 +289,9 @@ impl<S: Stepper + ?Sized> Stepper for Box<S> {
     }
     fn restore(&mut self, r: &mut Reader<'_>) -> Result<(), CheckpointError> {
         (**self).restore(r)
+    }
+    fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut crate::model::Domain)) {
+        (**self).each_domain_mut(f)
     }
 }
 

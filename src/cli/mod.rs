@@ -74,6 +74,12 @@ pub enum Cmd {
         /// JSON always has it as `time_breakdown` [s].
         #[arg(long)]
         profile: bool,
+        /// A distributed run (mpirun, feature `mpi`): every this many macro steps the ranks
+        /// compare the measured times of their assembly chunks and move chunks from the
+        /// slowest ranks when the imbalance is above 5 % (the results stay the same bits).
+        /// 0: never. Ignored by a one-process run.
+        #[arg(long, value_name = "STEPS", default_value_t = 5)]
+        rebalance_every: u64,
     },
     /// Check a scene without running it: what will be built, stable steps, memory.
     Check {
@@ -259,6 +265,7 @@ pub fn execute(cmd: Cmd, reg: &Registry, exec: &Exec) -> Result<(), Failure> {
             restart,
             profile,
             stop_after,
+            rebalance_every,
         } => {
             // Under mpirun with several ranks (feature `mpi`): the distributed run.
             #[cfg(feature = "mpi")]
@@ -270,11 +277,14 @@ pub fn execute(cmd: Cmd, reg: &Registry, exec: &Exec) -> Result<(), Failure> {
                     restart: restart.clone(),
                     profile,
                     stop_after,
+                    rebalance_every,
                 };
                 if let Some(r) = crate::distributed::run(&args, reg, exec) {
                     return r;
                 }
             }
+            #[cfg(not(feature = "mpi"))]
+            let _ = rebalance_every;
             // SIGINT/SIGTERM end the run at the next step boundary (status `interrupted`).
             let interrupt = ldpm_engine::run::signals::install().exit_with(2)?;
             let opts = RunOptions {

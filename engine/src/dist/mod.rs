@@ -32,8 +32,10 @@ use std::ops::Range;
 
 pub mod forces;
 pub mod quality;
+pub mod rebalance;
 
 pub use forces::ForcePlan;
+pub use rebalance::{ChunkMove, Owners, Rebalance};
 
 /// A distributed run's exchange of chunk results, set on each rank's domains
 /// ([`Domain::set_exchange`]). Every rank holds the whole model and state; a force evaluation
@@ -70,6 +72,32 @@ pub trait ChunkExchange: Send + Sync {
     fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
         let _ = (data, spans);
     }
+
+    /// The owners of a transport that rebalances ([`rebalance`]): the domain then times the
+    /// chunks it evaluates, makes the moves decided at an earlier exchange before its next
+    /// force evaluation ([`ChunkExchange::send_chunks`], [`ChunkExchange::commit_moves`]) and
+    /// gets its snapshot pieces' state from their current owners. `None` (the default): the
+    /// owners never change.
+    fn owners(&self) -> Option<&Owners> {
+        None
+    }
+
+    /// A collective: for each of `moves` (the same list on every rank), rank `from` sends its
+    /// values `data[spans[chunk]]` and rank `to` receives them. Returns the values this rank
+    /// received, move after move in the order of `moves`. The default (no rebalancing) has
+    /// nothing to move.
+    fn send_chunks(&self, data: &[f64], spans: &[Range<usize>], moves: &[ChunkMove]) -> Vec<f64> {
+        let _ = (data, spans);
+        assert!(
+            moves.is_empty(),
+            "a transport without owners moves no chunks"
+        );
+        Vec::new()
+    }
+
+    /// Switch to the owners decided at an earlier exchange ([`Owners::commit`]) once their
+    /// chunks' state has moved, and rebuild what depends on them. The default does nothing.
+    fn commit_moves(&self) {}
 }
 
 /// One level of a run as the partition sees it: a domain's facets and assembly layout, and how

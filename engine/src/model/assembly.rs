@@ -116,6 +116,23 @@ impl Assembly {
         }
     }
 
+    /// The layout of the chunks and slots without the per-facet slot numbers and the scratch
+    /// buffers: what [`crate::dist::ForcePlan::new`] reads, for a distributed run's exchange
+    /// that rebuilds its plan when rebalancing changes the chunk owners.
+    pub fn layout_only(&self) -> Assembly {
+        Assembly {
+            chunk: self.chunk,
+            slots: Vec::new(),
+            ranges: self.ranges.clone(),
+            slot_particle: self.slot_particle.clone(),
+            chunk_slots: self.chunk_slots.clone(),
+            part_offsets: self.part_offsets.clone(),
+            part_slots: self.part_slots.clone(),
+            slot_u: Vec::new(),
+            slot_f: Vec::new(),
+        }
+    }
+
     /// Number of chunks.
     pub fn n_chunks(&self) -> usize {
         self.chunk_slots.len()
@@ -308,6 +325,8 @@ impl Assembly {
         let sf = &mut slot_f[span];
         // One stored-energy partial per chunk, written when `want_energy`.
         assert_eq!(energy.len(), rc.chunks, "one energy partial per chunk");
+        // A distributed run that rebalances times every chunk it evaluates.
+        let timer = input.owner.and_then(|x| x.owners()).filter(|o| o.timing());
         let run = |c: usize,
                    s: &mut [[f64; 3]],
                    hh: &mut [f64],
@@ -318,6 +337,7 @@ impl Assembly {
             if input.owner.is_some_and(|x| !x.owns(rc.first_chunk + c)) {
                 return;
             }
+            let clock = timer.map(|_| std::time::Instant::now());
             let a = range.start + c * chunk;
             let b = a + s.len();
             let used = chunk_slots[rc.first_chunk + c] as usize;
@@ -338,6 +358,9 @@ impl Assembly {
                 dt: input.dt,
             };
             mat.update_chunk(&work, ndof, hh, s, tv, sf, want_energy.then_some(e));
+            if let (Some(o), Some(t)) = (timer, clock) {
+                o.add_time(rc.first_chunk + c, t.elapsed().as_nanos() as u64);
+            }
         };
         // One slice of `volumetric` per chunk, or an empty one per chunk when it is empty.
         fn none<'a>(_: usize) -> &'a mut [f64] {

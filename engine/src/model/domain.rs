@@ -193,8 +193,11 @@ impl Domain {
         let chunks = self.chunk_spans(|_, a, b| a..b);
         let mut needed = vec![false; nt];
         let mut first = vec![u32::MAX; nt];
+        // A rank that rebalances also keeps the tets of its snapshot pieces' chunks current
+        // (their crack openings read them), wherever those chunks are evaluated now.
+        let owners = x.owners();
         for (c, r) in chunks.iter().enumerate() {
-            let mine = x.owns(c);
+            let mine = x.owns(c) || owners.is_some_and(|o| o.in_piece(c));
             for &t in &self.facets.tet[r.clone()] {
                 if t == NO_TET || t as usize >= nt {
                     continue;
@@ -237,8 +240,9 @@ impl Domain {
 
     /// In a distributed run ([`Domain::set_exchange`]): the tets whose volumetric strain ε_V
     /// this rank computes at each force evaluation, ascending, each once — every tet that a
-    /// facet of a chunk this rank owns reads (`facets.tet`). `None` for a single process,
-    /// which computes every tet's.
+    /// facet of a chunk this rank owns reads (`facets.tet`), and when the run rebalances
+    /// ([`crate::dist::ChunkExchange::owners`]) also those of its snapshot pieces' chunks.
+    /// `None` for a single process, which computes every tet's.
     pub fn needed_tets(&self) -> Option<&[u32]> {
         self.share.get().map(|s| &s.needed_tets[..])
     }
@@ -356,6 +360,37 @@ impl Domain {
         }
         self.assembly.sum_forces(self.ndof, f_int, parallel);
         self.add_volumetric_forces(f_int);
+    }
+
+    /// A distributed run that rebalances ([`crate::dist::rebalance`]): if new chunk owners were
+    /// decided at an exchange of the last macro step, move the material history and tractions
+    /// of the chunks that change hands from their old owners to the new ones (a collective
+    /// every rank joins between the same two macro steps: the decision is the same on every
+    /// rank), switch to the new owners and list this rank's needed tets again. Nothing
+    /// otherwise (one atomic load). The run loop calls it between macro steps
+    /// ([`crate::integrator::Stepper::each_domain_mut`]), where no stepper holds a saved copy of
+    /// the facet state it would later restore.
+    pub fn make_pending_moves(&mut self) {
+        let Some(x) = self.share.get().map(|s| s.exchange.clone()) else {
+            return;
+        };
+        let Some(o) = x.owners().filter(|o| o.has_pending()) else {
+            return;
+        };
+        let moves = o.pending_moves();
+        let rank = o.rank();
+        let spans = self.chunk_history_spans();
+        let got = x.send_chunks(&self.history, &spans, &moves);
+        write_received(&mut self.history, &spans, &moves, rank, &got);
+        let spans = self.chunk_spans(|_, a, b| 3 * a..3 * b);
+        let sigma = self.sigma.as_flattened_mut();
+        let got = x.send_chunks(sigma, &spans, &moves);
+        write_received(sigma, &spans, &moves, rank, &got);
+        x.commit_moves();
+        let share = self.rank_share(x);
+        if let Some(s) = self.share.get_mut() {
+            *s = share;
+        }
     }
 
     /// Whether a law of this domain has a volumetric stress
@@ -572,32 +607,88 @@ impl Domain {
         partial.iter().sum()
     }
 
-    /// Damage and crack opening of every facet (domain order) at displacement `u`.
+    /// Damage and crack opening of every facet (domain order) at displacement `u` (see
+    /// [`Domain::facet_snapshot`]).
     pub fn facet_fields(&self, u: &[f64]) -> Vec<FacetFields> {
-        let mut out = vec![FacetFields::default(); self.facets.len()];
+        self.facet_snapshot(u).0
+    }
+
+    /// What a snapshot shows of the facets at displacement `u`: damage and crack opening, and
+    /// the tractions `sigma` [Pa], of every facet (domain order). In a distributed run only the
+    /// facets of this rank's snapshot pieces are filled (the chunks it owns; when the run
+    /// rebalances, the chunks of the first partition, whose state the ranks that own them now
+    /// send here first: a collective every rank joins), the others left zero.
+    pub fn facet_snapshot(&self, u: &[f64]) -> (Vec<FacetFields>, Vec<[f64; 3]>) {
+        let nf = self.facets.len();
+        let mut out = vec![FacetFields::default(); nf];
+        let mut sigma = vec![[0.0; 3]; nf];
+        let x = self.exchange();
+        let owners = x.and_then(|x| x.owners());
+        // Per chunk: where its state is, if another rank sent it (history, tractions).
+        let n_chunks = self.assembly.n_chunks();
+        let mut sent: Vec<Option<(usize, usize)>> = vec![None; n_chunks];
+        let (mut got_h, mut got_s) = (Vec::new(), Vec::new());
+        if let (Some(x), Some(o)) = (x, owners) {
+            let moves = o.piece_moves();
+            if !moves.is_empty() {
+                let hspans = self.chunk_history_spans();
+                let sspans = self.chunk_spans(|_, a, b| 3 * a..3 * b);
+                got_h = x.send_chunks(&self.history, &hspans, &moves);
+                got_s = x.send_chunks(self.sigma.as_flattened(), &sspans, &moves);
+                let (mut ah, mut as_) = (0, 0);
+                for m in moves.iter().filter(|m| m.to == o.rank()) {
+                    let c = m.chunk as usize;
+                    sent[c] = Some((ah, as_));
+                    ah += hspans[c].len();
+                    as_ += sspans[c].len();
+                }
+            }
+        }
+        let writes = |c: usize| match (x, owners) {
+            (None, _) => true,
+            (Some(_), Some(o)) => o.in_piece(c),
+            (Some(x), None) => x.owns(c),
+        };
         let chunk = self.assembly.chunk;
-        for r in &self.ranges {
+        for (r, rc) in self.ranges.iter().zip(&self.assembly.ranges) {
             let mat = &self.materials[r.material];
             let h = mat.history_len();
             out[r.start..r.end]
                 .par_chunks_mut(chunk)
+                .zip(sigma[r.start..r.end].par_chunks_mut(chunk))
                 .enumerate()
-                .for_each(|(c, o)| {
+                .for_each(|(c, (o, s))| {
+                    let cc = rc.first_chunk + c;
+                    if !writes(cc) {
+                        return;
+                    }
                     let a = r.start + c * chunk;
                     let b = a + o.len();
                     let ha = r.history_offset + h * (a - r.start);
+                    let (hist, sig) = match sent[cc] {
+                        Some((ph, ps)) => {
+                            (&got_h[ph..ph + h * (b - a)], &got_s[ps..ps + 3 * (b - a)])
+                        }
+                        None => (
+                            &self.history[ha..ha + h * (b - a)],
+                            self.sigma[a..b].as_flattened(),
+                        ),
+                    };
+                    for (d, v) in s.iter_mut().zip(sig.chunks_exact(3)) {
+                        d.copy_from_slice(v);
+                    }
                     mat.fields(
                         self.facets.slice(a, b),
                         self.ndof,
                         u,
                         &self.eps_v,
-                        &self.sigma[a..b],
-                        &self.history[ha..ha + h * (b - a)],
+                        s,
+                        hist,
                         o,
                     );
                 });
         }
-        out
+        (out, sigma)
     }
 
     /// Heap bytes held by this domain, (attributed to facets, attributed to particles), for
@@ -631,6 +722,25 @@ impl Domain {
             + self.initial_velocity.capacity() * size_of::<(usize, f64)>();
         (facet_bytes, particle_bytes)
     }
+}
+
+/// Write the values this rank received for the `moves` whose target it is (`got`, move after
+/// move, [`crate::dist::ChunkExchange::send_chunks`]) into their chunks' spans of `data`.
+fn write_received(
+    data: &mut [f64],
+    spans: &[Range<usize>],
+    moves: &[crate::dist::ChunkMove],
+    rank: u32,
+    got: &[f64],
+) {
+    let mut at = 0;
+    for m in moves.iter().filter(|m| m.to == rank) {
+        let span = spans[m.chunk as usize].clone();
+        let n = span.len();
+        data[span].copy_from_slice(&got[at..at + n]);
+        at += n;
+    }
+    assert_eq!(at, got.len(), "every value received is written");
 }
 
 /// The local numbering of a subset's particles: the model particles it uses, in ascending

@@ -642,6 +642,8 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             cause = Some("the requested stop (--stop-after, RunOptions::stop_after)".into());
             break;
         }
+        // A distributed run's chunks decided to move at the last step move now (collective).
+        stepper.each_domain_mut(&mut |d| d.make_pending_moves());
         // A step whose state is recorded computes its stored energy with its forces.
         for p in stepper.parts().iter() {
             p.domain.want_stored_energy(scheduled(step + 1));

@@ -523,12 +523,12 @@ impl Snapshots {
         let mut stress = vec![[0.0; 3]; nf];
         let mut level = vec![0u32; nf];
         for p in parts {
-            let fields = p.domain.facet_fields(&p.state.u);
-            for (k, f) in fields.iter().enumerate() {
+            let (fields, sigma) = p.domain.facet_snapshot(&p.state.u);
+            for (k, (f, s)) in fields.iter().zip(sigma).enumerate() {
                 let m = p.domain.facets.model_id[k] as usize;
                 damage[m] = f.damage;
                 opening[m] = f.crack_opening;
-                stress[m] = p.domain.sigma[k];
+                stress[m] = s;
                 level[m] = p.level as u32;
             }
         }

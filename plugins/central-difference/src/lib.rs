@@ -83,6 +83,9 @@ impl Stepper for CentralDifferenceStepper {
     fn advance(&mut self, t: f64) {
         explicit::step(&mut self.domain, &mut self.state, t, self.damping);
     }
+    fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut ldpm_engine::model::Domain)) {
+        f(&mut self.domain);
+    }
     fn parts(&self) -> Parts<'_> {
         let mut parts = Parts::new();
         parts.push(Part {

@@ -1027,6 +1027,11 @@ impl Stepper for GravouilCombescureStepper {
         );
     }
 
+    fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut ldpm_engine::model::Domain)) {
+        for l in &mut self.levels {
+            f(&mut l.domain);
+        }
+    }
     fn parts(&self) -> Parts<'_> {
         let n = self.levels.len();
         let mut parts = Parts::new();

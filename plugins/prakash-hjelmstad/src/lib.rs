@@ -1092,6 +1092,14 @@ impl Stepper for PrakashHjelmstadStepper {
         }
     }
 
+    fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut ldpm_engine::model::Domain)) {
+        // Between macro steps no saved copy of S's facet state is pending (the free pass
+        // saves and restores it inside a step).
+        if let Some(s) = &mut self.s {
+            f(&mut s.domain);
+        }
+        f(&mut self.l.domain);
+    }
     fn parts(&self) -> Parts<'_> {
         let mut parts = Parts::new();
         if let Some(s) = &self.s {

@@ -1,0 +1,444 @@
+//! Rebalancing a distributed run by measured chunk costs (issue 14).
+//!
+//! The partition ([`super::partition`]) balances facets × evaluations, but a facet's cost
+//! depends on its state: DamageLattice takes a shortcut for a facet inside its elastic limit,
+//! so the rank whose chunks the wave or the crack reaches first has more work per step, and
+//! every exchange waits for it. A rank's exchange therefore times every chunk it evaluates
+//! ([`Owners::add_time`]); every [`Rebalance::every`] force evaluations of a domain the ranks
+//! share their chunks' times in the exchange they make anyway, and every rank computes the same
+//! new owners from the same numbers ([`Owners::decide`]: recursive bisection of the level's
+//! chunks along the Morton curve weighted by their measured times, taken only when it lowers
+//! the measured imbalance by a margin). At the start of the next force evaluation the domain
+//! moves the material history and tractions of the chunks that change hands from their old
+//! owners to the new ones (a collective, [`super::ChunkExchange::send_chunks`]) and switches
+//! ([`super::ChunkExchange::commit_moves`]).
+//!
+//! A chunk's results do not depend on which rank computes it, so the bits of the run stay those
+//! of one process whatever the owners, the timings or the moves. The snapshot pieces stay those
+//! of the first partition ([`Owners::in_piece`]): before a snapshot a rank gets the state of its
+//! piece's chunks that others now own ([`Owners::piece_moves`]).
+
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::Mutex;
+
+/// When and how a distributed run rebalances its chunks (a plain struct of parameters).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rebalance {
+    /// Force evaluations of a domain between two decisions (0: never rebalance, the owners of
+    /// the first partition throughout).
+    pub every: u64,
+    /// Measured imbalance [-] (the slowest rank's chunk time over the mean, minus 1) above
+    /// which the chunks are re-cut; the new cut is taken only if it lowers the measured
+    /// imbalance by at least half of this.
+    pub threshold: f64,
+    /// Testing: ignore the times and give every chunk to the next rank at every decision
+    /// (every chunk moves: the migration's worst case).
+    #[doc(hidden)]
+    pub rotate: bool,
+}
+
+impl Default for Rebalance {
+    fn default() -> Self {
+        Rebalance {
+            every: 0,
+            threshold: 0.05,
+            rotate: false,
+        }
+    }
+}
+
+/// One chunk that changes hands: its state goes from rank `from` to rank `to`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ChunkMove {
+    /// The chunk (domain chunk order).
+    pub chunk: u32,
+    /// The rank that holds its current state.
+    pub from: u32,
+    /// The rank that needs it.
+    pub to: u32,
+}
+
+/// What rebalancing did on one rank's domain so far.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RebalanceStats {
+    /// Decisions made (times shared).
+    pub decisions: u64,
+    /// New cuts taken.
+    pub rebalances: u64,
+    /// Chunks moved in them.
+    pub chunks_moved: u64,
+}
+
+/// The chunk owners of one domain on one rank of a distributed run, which rebalancing may
+/// change: safe to read from the force kernels' threads ([`Owners::owns`] is an atomic load),
+/// changed only between force evaluations.
+pub struct Owners {
+    /// This rank.
+    rank: u32,
+    /// Ranks of the run.
+    ranks: usize,
+    /// Per chunk: its current owner.
+    owner: Vec<AtomicU32>,
+    /// Per chunk: the owner of the first partition, whose rank writes it in the snapshots.
+    piece: Vec<u32>,
+    /// The chunks along the Morton curve (the order the bisection cuts).
+    order: Vec<u32>,
+    /// Per chunk: the time this rank spent evaluating it since the last decision [ns].
+    nanos: Vec<AtomicU64>,
+    /// The parameters.
+    params: Rebalance,
+    /// Force exchanges so far.
+    exchanges: AtomicU64,
+    /// Whether `pending` holds owners not yet committed.
+    has_pending: AtomicBool,
+    /// The owners decided and not yet committed.
+    pending: Mutex<Option<Vec<u32>>>,
+    /// What was done.
+    stats: Mutex<RebalanceStats>,
+}
+
+impl Owners {
+    /// The owners `owners` (per chunk, a rank below `ranks`) of `rank`'s domain, its chunks
+    /// along the Morton curve `order` (a permutation of the chunks), rebalanced by `params`.
+    pub fn new(
+        rank: u32,
+        ranks: usize,
+        owners: &[u32],
+        order: Vec<u32>,
+        params: Rebalance,
+    ) -> Self {
+        assert_eq!(
+            order.len(),
+            owners.len(),
+            "one place in the order per chunk"
+        );
+        Owners {
+            rank,
+            ranks,
+            owner: owners.iter().map(|&o| AtomicU32::new(o)).collect(),
+            piece: owners.to_vec(),
+            order,
+            nanos: owners.iter().map(|_| AtomicU64::new(0)).collect(),
+            params,
+            exchanges: AtomicU64::new(0),
+            has_pending: AtomicBool::new(false),
+            pending: Mutex::new(None),
+            stats: Mutex::new(RebalanceStats::default()),
+        }
+    }
+
+    /// Number of chunks.
+    pub fn len(&self) -> usize {
+        self.owner.len()
+    }
+
+    /// Whether the domain has no chunk.
+    pub fn is_empty(&self) -> bool {
+        self.owner.is_empty()
+    }
+
+    /// This rank.
+    pub fn rank(&self) -> u32 {
+        self.rank
+    }
+
+    /// The current owner of chunk `c`.
+    pub fn owner(&self, c: usize) -> u32 {
+        self.owner[c].load(Ordering::Relaxed)
+    }
+
+    /// Whether this rank currently evaluates chunk `c`.
+    pub fn owns(&self, c: usize) -> bool {
+        self.owner(c) == self.rank
+    }
+
+    /// Every chunk's current owner.
+    pub fn current(&self) -> Vec<u32> {
+        (0..self.len()).map(|c| self.owner(c)).collect()
+    }
+
+    /// Whether chunk `c` is in this rank's snapshot pieces (the first partition's owner).
+    pub fn in_piece(&self, c: usize) -> bool {
+        self.piece[c] == self.rank
+    }
+
+    /// Whether the chunks are timed (rebalancing is on).
+    pub fn timing(&self) -> bool {
+        self.params.every > 0
+    }
+
+    /// Add `nanos` [ns] to the time of chunk `c` (evaluated by this rank).
+    pub fn add_time(&self, c: usize, nanos: u64) {
+        self.nanos[c].fetch_add(nanos, Ordering::Relaxed);
+    }
+
+    /// Called at every force exchange (on every rank alike): whether this one carries the
+    /// chunk times for a decision.
+    pub fn due(&self) -> bool {
+        let n = self.exchanges.fetch_add(1, Ordering::Relaxed) + 1;
+        self.params.every > 0 && n.is_multiple_of(self.params.every)
+    }
+
+    /// The times [ns] of this rank's chunks (ascending chunks) since the last decision, which
+    /// are reset.
+    pub fn take_times(&self) -> Vec<u64> {
+        (0..self.len())
+            .filter(|&c| self.owns(c))
+            .map(|c| self.nanos[c].swap(0, Ordering::Relaxed))
+            .collect()
+    }
+
+    /// Decide from every chunk's time `nanos` (chunk order; the same numbers on every rank,
+    /// so the same decision): the chunks re-cut by recursive bisection of the Morton order
+    /// weighted by their times, kept as pending if that lowers the measured imbalance by at
+    /// least half the threshold and the current imbalance is above it.
+    pub fn decide(&self, nanos: &[u64]) {
+        assert_eq!(nanos.len(), self.len(), "a time per chunk");
+        let current = self.current();
+        let new = if self.params.rotate {
+            current
+                .iter()
+                .map(|&o| (o + 1) % self.ranks as u32)
+                .collect()
+        } else {
+            let w: Vec<u64> = self
+                .order
+                .iter()
+                .map(|&c| nanos[c as usize].max(1))
+                .collect();
+            let mut by_order = vec![0u32; w.len()];
+            super::quality::bisect_weights(&w, 0, self.ranks, &mut by_order);
+            let mut new = vec![0u32; w.len()];
+            for (&c, &o) in self.order.iter().zip(&by_order) {
+                new[c as usize] = o;
+            }
+            let (now, then) = (
+                imbalance(&current, nanos, self.ranks),
+                imbalance(&new, nanos, self.ranks),
+            );
+            if now <= self.params.threshold || then > now - 0.5 * self.params.threshold {
+                new.clone_from(&current);
+            }
+            new
+        };
+        self.stats
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .decisions += 1;
+        if new != current {
+            *self.pending.lock().unwrap_or_else(|e| e.into_inner()) = Some(new);
+            self.has_pending.store(true, Ordering::Release);
+        }
+    }
+
+    /// Whether owners were decided and not yet committed (one atomic load).
+    pub fn has_pending(&self) -> bool {
+        self.has_pending.load(Ordering::Acquire)
+    }
+
+    /// The moves from the current owners to the pending ones (empty if none is pending).
+    pub fn pending_moves(&self) -> Vec<ChunkMove> {
+        let pending = self.pending.lock().unwrap_or_else(|e| e.into_inner());
+        match &*pending {
+            Some(new) => moves(&self.current(), new),
+            None => Vec::new(),
+        }
+    }
+
+    /// Switch to the pending owners (after their state has moved); returns the new owners, or
+    /// `None` if none was pending.
+    pub fn commit(&self) -> Option<Vec<u32>> {
+        let new = self
+            .pending
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take()?;
+        let moved = moves(&self.current(), &new).len() as u64;
+        for (o, &n) in self.owner.iter().zip(&new) {
+            o.store(n, Ordering::Relaxed);
+        }
+        self.has_pending.store(false, Ordering::Release);
+        let mut s = self.stats.lock().unwrap_or_else(|e| e.into_inner());
+        s.rebalances += 1;
+        s.chunks_moved += moved;
+        Some(new)
+    }
+
+    /// The moves that bring every snapshot piece's chunks their current state: from each
+    /// chunk's current owner to its piece's rank, where they differ (the same list on every
+    /// rank).
+    pub fn piece_moves(&self) -> Vec<ChunkMove> {
+        moves(&self.current(), &self.piece)
+    }
+
+    /// What was done so far.
+    pub fn stats(&self) -> RebalanceStats {
+        *self.stats.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+/// The chunks whose owner differs between `from` and `to`, ascending.
+pub fn moves(from: &[u32], to: &[u32]) -> Vec<ChunkMove> {
+    from.iter()
+        .zip(to)
+        .enumerate()
+        .filter(|(_, (a, b))| a != b)
+        .map(|(c, (&from, &to))| ChunkMove {
+            chunk: c as u32,
+            from,
+            to,
+        })
+        .collect()
+}
+
+/// Imbalance of the owners `owner` under the chunk times `nanos`: the largest rank's time
+/// over the mean, minus 1 (0 when nothing was timed).
+pub fn imbalance(owner: &[u32], nanos: &[u64], ranks: usize) -> f64 {
+    let mut t = vec![0u128; ranks];
+    for (&o, &n) in owner.iter().zip(nanos) {
+        t[o as usize] += u128::from(n);
+    }
+    let total: u128 = t.iter().sum();
+    if total == 0 {
+        return 0.0;
+    }
+    let max = *t.iter().max().unwrap_or(&0) as f64;
+    max * ranks as f64 / total as f64 - 1.0
+}
+
+/// The chunks of `level` along the Morton curve of their facets' mean centroids (ties by
+/// chunk): the order [`Owners`] re-cuts.
+pub fn chunk_order(level: &super::LevelView<'_>) -> Vec<u32> {
+    let cube = crate::model::assembly::MortonCube::around(
+        (0..level.facets.len()).map(|k| level.centroid(k)),
+    );
+    let mut keyed: Vec<(u64, u32)> = level
+        .chunk_facets()
+        .iter()
+        .enumerate()
+        .map(|(c, r)| {
+            let n = r.len().max(1) as f64;
+            let mean = r
+                .clone()
+                .fold(glam::DVec3::ZERO, |s, k| s + level.centroid(k))
+                / n;
+            (cube.key(mean), c as u32)
+        })
+        .collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, c)| c).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn owners(initial: &[u32], ranks: usize, params: Rebalance) -> Owners {
+        Owners::new(
+            0,
+            ranks,
+            initial,
+            (0..initial.len() as u32).collect(),
+            params,
+        )
+    }
+
+    const ON: Rebalance = Rebalance {
+        every: 2,
+        threshold: 0.05,
+        rotate: false,
+    };
+
+    #[test]
+    fn a_slow_half_gives_chunks_to_the_fast_half() {
+        // Chunks 0..4 on rank 0, 4..8 on rank 1; rank 1's chunks take three times as long.
+        let o = owners(&[0, 0, 0, 0, 1, 1, 1, 1], 2, ON);
+        let t = [10, 10, 10, 10, 30, 30, 30, 30];
+        assert!((imbalance(&o.current(), &t, 2) - 0.5).abs() < 1e-12);
+        o.decide(&t);
+        assert!(o.has_pending());
+        let m = o.pending_moves();
+        assert_eq!(
+            m,
+            [ChunkMove {
+                chunk: 4,
+                from: 1,
+                to: 0
+            }],
+            "one chunk moves to rank 0: 70 against 90 instead of 40 against 120"
+        );
+        assert_eq!(o.commit(), Some(vec![0, 0, 0, 0, 0, 1, 1, 1]));
+        assert!(!o.has_pending() && o.commit().is_none());
+        assert!(
+            o.owns(4) && !o.in_piece(4),
+            "owned now, still rank 1's piece"
+        );
+        assert_eq!(
+            o.piece_moves(),
+            [ChunkMove {
+                chunk: 4,
+                from: 0,
+                to: 1
+            }]
+        );
+        assert_eq!(
+            o.stats(),
+            RebalanceStats {
+                decisions: 1,
+                rebalances: 1,
+                chunks_moved: 1
+            }
+        );
+    }
+
+    #[test]
+    fn a_balanced_or_unimprovable_cut_is_kept() {
+        let o = owners(&[0, 0, 1, 1], 2, ON);
+        o.decide(&[10, 11, 10, 10]);
+        assert!(
+            !o.has_pending(),
+            "2.4 % imbalance is under the 5 % threshold"
+        );
+        // One heavy chunk: no cut does better than it.
+        let o = owners(&[0, 1, 1, 1], 2, ON);
+        o.decide(&[100, 1, 1, 1]);
+        assert!(!o.has_pending(), "the heavy chunk alone is the best cut");
+        assert_eq!(o.stats().decisions, 1);
+    }
+
+    #[test]
+    fn the_cut_follows_the_morton_order_not_the_chunk_numbers() {
+        // Chunks in the order 3, 2, 1, 0 along the curve: rank 0 gets a prefix of that order.
+        let o = Owners::new(1, 2, &[1, 1, 0, 0], vec![3, 2, 1, 0], ON);
+        o.decide(&[30, 30, 10, 10]);
+        assert_eq!(o.commit(), Some(vec![1, 0, 0, 0]));
+        assert!(o.owns(0) && !o.owns(1));
+    }
+
+    #[test]
+    fn decisions_come_every_given_exchanges_and_times_are_reset() {
+        let o = owners(&[0, 0, 1], 2, ON);
+        assert_eq!(
+            (0..6).map(|_| o.due()).collect::<Vec<_>>(),
+            [false, true, false, true, false, true]
+        );
+        o.add_time(0, 5);
+        o.add_time(1, 7);
+        o.add_time(0, 1);
+        assert_eq!(o.take_times(), [6, 7], "rank 0's chunks 0 and 1");
+        assert_eq!(o.take_times(), [0, 0]);
+        let off = owners(&[0, 1], 2, Rebalance::default());
+        assert!(
+            !off.timing() && !(0..10).any(|_| off.due()),
+            "every: 0 never decides"
+        );
+    }
+
+    #[test]
+    fn rotation_moves_every_chunk_to_the_next_rank() {
+        let o = owners(&[0, 1, 2, 2], 3, Rebalance { rotate: true, ..ON });
+        o.decide(&[0; 4]);
+        assert_eq!(o.pending_moves().len(), 4);
+        assert_eq!(o.commit(), Some(vec![1, 2, 0, 0]));
+    }
+}
