@@ -347,16 +347,21 @@ fn distributed(
         );
         if args.rebalance_every > 0 {
             let (mut decisions, mut cuts, mut chunks) = (0, 0, 0);
+            let (mut last, mut max) = (Vec::new(), 0.0f64);
             for x in &exchanges {
                 let r = x.owners.stats();
                 decisions += r.decisions;
                 cuts += r.rebalances;
                 chunks += r.chunks_moved;
+                last.push(format!("{:.1}", 100.0 * r.last_imbalance));
+                max = max.max(r.max_imbalance);
             }
             eprintln!(
-                "distributed: rebalancing every {} macro steps: {decisions} decisions, {cuts} new cuts, {chunks} chunks moved, rank 0 received {} bytes of chunk state",
+                "distributed: rebalancing every {} macro steps: {decisions} decisions, {cuts} new cuts, {chunks} chunks moved, rank 0 received {} bytes of chunk state; measured imbalance at the last decision {} % per part, at most {:.1} %",
                 args.rebalance_every,
-                8 * t.moved
+                8 * t.moved,
+                last.join(" / "),
+                100.0 * max
             );
         }
     }

@@ -59,7 +59,7 @@ pub struct ChunkMove {
 }
 
 /// What rebalancing did on one rank's domain so far.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RebalanceStats {
     /// Decisions made (times shared).
     pub decisions: u64,
@@ -67,6 +67,11 @@ pub struct RebalanceStats {
     pub rebalances: u64,
     /// Chunks moved in them.
     pub chunks_moved: u64,
+    /// The measured imbalance [-] of the owners at the last decision (the slowest rank's
+    /// chunk time since the decision before over the mean, minus 1).
+    pub last_imbalance: f64,
+    /// The largest measured imbalance [-] at a decision.
+    pub max_imbalance: f64,
 }
 
 /// The chunk owners of one domain on one rank of a distributed run, which rebalancing may
@@ -221,10 +226,13 @@ impl Owners {
             }
             new
         };
-        self.stats
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .decisions += 1;
+        {
+            let now = imbalance(&current, nanos, self.ranks);
+            let mut s = self.stats.lock().unwrap_or_else(|e| e.into_inner());
+            s.decisions += 1;
+            s.last_imbalance = now;
+            s.max_imbalance = s.max_imbalance.max(now);
+        }
         if new != current {
             *self.pending.lock().unwrap_or_else(|e| e.into_inner()) = Some(new);
             self.has_pending.store(true, Ordering::Release);
@@ -386,7 +394,9 @@ mod tests {
             RebalanceStats {
                 decisions: 1,
                 rebalances: 1,
-                chunks_moved: 1
+                chunks_moved: 1,
+                last_imbalance: 0.5,
+                max_imbalance: 0.5,
             }
         );
     }
