@@ -2,9 +2,13 @@
 //!
 //! The partition ([`super::partition`]) balances facets × evaluations, but a facet's cost
 //! depends on its state: DamageLattice takes a shortcut for a facet inside its elastic limit,
-//! so the rank whose chunks the wave or the crack reaches first has more work per step, and
-//! every exchange waits for it. A rank's exchange therefore times every chunk it evaluates
-//! ([`Owners::add_time`]); every [`Rebalance::every`] force evaluations of a domain the ranks
+//! so the rank whose chunks the wave or the crack reaches first has more work per step, and a
+//! law costs more per facet than another (Polymer against Elastic: 67 % imbalance measured on a
+//! box half of each), and every exchange waits for the slowest rank. A rank's exchange
+//! therefore times every chunk it evaluates, keeping each chunk's shortest evaluation since
+//! the last decision ([`Owners::add_time`]: robust to the moments the operating system takes
+//! the core away, which lengthen single evaluations); every [`Rebalance::every`] force
+//! evaluations of a domain the ranks
 //! share their chunks' times in the exchange they make anyway, and every rank computes the same
 //! new owners from the same numbers ([`Owners::decide`]: recursive bisection of the level's
 //! chunks along the Morton curve weighted by their measured times, taken only when it lowers
@@ -68,7 +72,7 @@ pub struct RebalanceStats {
     /// Chunks moved in them.
     pub chunks_moved: u64,
     /// The measured imbalance [-] of the owners at the last decision (the slowest rank's
-    /// chunk time since the decision before over the mean, minus 1).
+    /// chunk times over the mean, minus 1).
     pub last_imbalance: f64,
     /// The largest measured imbalance [-] at a decision.
     pub max_imbalance: f64,
@@ -88,7 +92,8 @@ pub struct Owners {
     piece: Vec<u32>,
     /// The chunks along the Morton curve (the order the bisection cuts).
     order: Vec<u32>,
-    /// Per chunk: the time this rank spent evaluating it since the last decision [ns].
+    /// Per chunk: its shortest evaluation on this rank since the last decision [ns]
+    /// (`u64::MAX`: none).
     nanos: Vec<AtomicU64>,
     /// The parameters.
     params: Rebalance,
@@ -123,7 +128,7 @@ impl Owners {
             owner: owners.iter().map(|&o| AtomicU32::new(o)).collect(),
             piece: owners.to_vec(),
             order,
-            nanos: owners.iter().map(|_| AtomicU64::new(0)).collect(),
+            nanos: owners.iter().map(|_| AtomicU64::new(u64::MAX)).collect(),
             params,
             exchanges: AtomicU64::new(0),
             has_pending: AtomicBool::new(false),
@@ -172,9 +177,11 @@ impl Owners {
         self.params.every > 0
     }
 
-    /// Add `nanos` [ns] to the time of chunk `c` (evaluated by this rank).
+    /// Chunk `c`'s evaluation on this rank took `nanos` [ns]: its time is the shortest
+    /// since the last decision (a chunk's cost is the same evaluation after evaluation but for
+    /// its facets' state; a longer one was interrupted).
     pub fn add_time(&self, c: usize, nanos: u64) {
-        self.nanos[c].fetch_add(nanos, Ordering::Relaxed);
+        self.nanos[c].fetch_min(nanos, Ordering::Relaxed);
     }
 
     /// Called at every force exchange (on every rank alike): whether this one carries the
@@ -184,12 +191,15 @@ impl Owners {
         self.params.every > 0 && n.is_multiple_of(self.params.every)
     }
 
-    /// The times [ns] of this rank's chunks (ascending chunks) since the last decision, which
-    /// are reset.
+    /// The times [ns] of this rank's chunks (ascending chunks): each one's shortest
+    /// evaluation since the last decision (0 if it was not evaluated), which are reset.
     pub fn take_times(&self) -> Vec<u64> {
         (0..self.len())
             .filter(|&c| self.owns(c))
-            .map(|c| self.nanos[c].swap(0, Ordering::Relaxed))
+            .map(|c| match self.nanos[c].swap(u64::MAX, Ordering::Relaxed) {
+                u64::MAX => 0,
+                n => n,
+            })
             .collect()
     }
 
@@ -434,8 +444,9 @@ mod tests {
         );
         o.add_time(0, 5);
         o.add_time(1, 7);
-        o.add_time(0, 1);
-        assert_eq!(o.take_times(), [6, 7], "rank 0's chunks 0 and 1");
+        o.add_time(0, 3);
+        o.add_time(0, 9);
+        assert_eq!(o.take_times(), [3, 7], "rank 0's chunks 0 and 1: their shortest");
         assert_eq!(o.take_times(), [0, 0]);
         let off = owners(&[0, 1], 2, Rebalance::default());
         assert!(
