@@ -21,6 +21,13 @@
 //! are parallel VTU: each rank writes the pieces of its chunks' facets and its particles
 //! ([`run::Pieces`]), rank 0 the `.pvtu` files and the series.
 //!
+//! Rebalancing (`--rebalance-every N`, [`ldpm_engine::dist::rebalance`]): each rank times the
+//! chunks it evaluates; every N macro steps the times ride with a force exchange, every rank
+//! computes the same new cut from them, and between the next two macro steps the history and
+//! tractions of the chunks that change hands go from their old owners to the new ones
+//! ([`ChunkExchange::send_chunks`], one `MPI_Allgatherv` per array). The snapshot pieces stay
+//! those of the first partition.
+//!
 //! Stops: a signal on any rank is agreed at the next force evaluation (its number rides with
 //! the exchange), so every rank ends at the same step boundary with status `interrupted`; a
 //! rank that dies makes `mpirun` end the others; a rank-0 failure that the others cannot see
@@ -36,7 +43,7 @@ use ldpm_engine::exec::Exec;
 use ldpm_engine::model::Assembly;
 use ldpm_engine::registry::Registry;
 use ldpm_engine::run::{self, RunOptions, Status};
-use mpi::datatype::PartitionMut;
+use mpi::datatype::{Partition, PartitionMut};
 use mpi::topology::{Communicator, SimpleCommunicator};
 use mpi::traits::*;
 use mpi::Count;
@@ -267,12 +274,12 @@ fn distribute(
             facets,
             particles,
         });
-        // Rebalancing: a decision every `rebalance_every` macro steps, counted in the force
-        // evaluations of each part; LDPM_REBALANCE_ROTATE=1 (tests) moves every chunk each time.
+        // Rebalancing: a decision every `rebalance_every` macro steps;
+        // LDPM_REBALANCE_ROTATE=1 (tests) moves every chunk each time.
         let rotate = std::env::var_os("LDPM_REBALANCE_ROTATE").is_some_and(|v| v == "1");
         for ((p, owners), level) in parts.iter().zip(&d.chunk_owner).zip(&levels) {
             let rebalance = Rebalance {
-                every: rebalance_every * u64::from(level.evaluations),
+                every: rebalance_every,
                 rotate,
                 ..Rebalance::default()
             };
@@ -558,45 +565,57 @@ impl ChunkExchange for MpiExchange {
         Some(&self.owners)
     }
 
-    /// One `MPI_Allgatherv`: each rank sends the values of the chunks it gives away, in the
-    /// order of `moves`; each keeps those it receives.
+    /// One `MPI_Alltoallv`: each rank sends the values of the chunks it gives away to their
+    /// new ranks only (grouped by destination, each group in the order of `moves`), and keeps
+    /// what it receives in the order of `moves`.
     fn send_chunks(&self, data: &[f64], spans: &[Range<usize>], moves: &[ChunkMove]) -> Vec<f64> {
         let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
         let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let me = self.rank as u32;
-        let send: Vec<f64> = moves
-            .iter()
-            .filter(|m| m.from == me)
-            .flat_map(|m| data[spans[m.chunk as usize].clone()].iter().copied())
-            .collect();
+        let len = |m: &ChunkMove| spans[m.chunk as usize].len();
         let count =
             |n: usize| Count::try_from(n).expect("a rebalance moves at most 2^31 - 1 values");
-        let mut lens = vec![0usize; self.size];
-        for m in moves {
-            lens[m.from as usize] += spans[m.chunk as usize].len();
-        }
-        let counts: Vec<Count> = lens.iter().map(|&n| count(n)).collect();
-        let mut displs = Vec::with_capacity(self.size);
-        let mut at = 0;
-        for &n in &lens {
-            displs.push(count(at));
-            at += n;
-        }
-        let mut recv = vec![0.0; at];
-        {
-            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
-            guard.comm.all_gather_varcount_into(&send[..], &mut part);
-        }
-        guard.stats.moved += (at - send.len()) as u64;
-        let mut pos: Vec<usize> = displs.iter().map(|&d| d as usize).collect();
-        let mut out = Vec::new();
-        for m in moves {
-            let n = spans[m.chunk as usize].len();
-            let p = &mut pos[m.from as usize];
-            if m.to == me {
-                out.extend_from_slice(&recv[*p..*p + n]);
+        let displs = |counts: &[Count]| -> Vec<Count> {
+            let mut at = 0;
+            counts
+                .iter()
+                .map(|&n| {
+                    let d = at;
+                    at += n;
+                    d
+                })
+                .collect()
+        };
+        let mut send = Vec::new();
+        let mut send_counts = vec![0 as Count; self.size];
+        for (to, c) in send_counts.iter_mut().enumerate() {
+            let before = send.len();
+            for m in moves.iter().filter(|m| m.from == me && m.to as usize == to) {
+                send.extend_from_slice(&data[spans[m.chunk as usize].clone()]);
             }
-            *p += n;
+            *c = count(send.len() - before);
+        }
+        let mut recv_counts = vec![0usize; self.size];
+        for m in moves.iter().filter(|m| m.to == me) {
+            recv_counts[m.from as usize] += len(m);
+        }
+        let recv_counts: Vec<Count> = recv_counts.into_iter().map(count).collect();
+        let (send_displs, recv_displs) = (displs(&send_counts), displs(&recv_counts));
+        let total: usize = recv_counts.iter().map(|&n| n as usize).sum();
+        let mut recv = vec![0.0; total];
+        {
+            let part = Partition::new(&send[..], &send_counts[..], &send_displs[..]);
+            let mut rpart = PartitionMut::new(&mut recv[..], &recv_counts[..], &recv_displs[..]);
+            guard.comm.all_to_all_varcount_into(&part, &mut rpart);
+        }
+        guard.stats.moved += total as u64;
+        // Each source's values arrive in the order of `moves`: read them back in that order.
+        let mut pos: Vec<usize> = recv_displs.iter().map(|&d| d as usize).collect();
+        let mut out = Vec::with_capacity(total);
+        for m in moves.iter().filter(|m| m.to == me) {
+            let p = &mut pos[m.from as usize];
+            out.extend_from_slice(&recv[*p..*p + len(m)]);
+            *p += len(m);
         }
         out
     }

@@ -16,7 +16,7 @@
 
 mod common;
 
-use ldpm_engine::dist::{ChunkExchange, ForcePlan, LevelView};
+use ldpm_engine::dist::{ChunkExchange, ChunkMove, ForcePlan, LevelView, Owners, Rebalance};
 use ldpm_engine::exec::Exec;
 use ldpm_engine::mesh::NO_TET;
 use ldpm_engine::model::Domain;
@@ -354,34 +354,113 @@ impl Board {
 /// to rank 0 only), through a [`Board`].
 struct ThreadRank {
     rank: usize,
-    owners: Vec<u32>,
-    /// Per rank: its chunks, ascending.
-    chunks: Vec<Vec<usize>>,
-    plan: ForcePlan,
+    ranks: usize,
+    /// The chunk owners, their lists and plan (replaced when chunks move).
+    layout: Mutex<Layout>,
+    /// With rebalancing: the owners that move (rotated every few evaluations).
+    moving: Option<Owners>,
+    assembly: ldpm_engine::model::Assembly,
+    ndof: usize,
     tv_spans: Vec<Range<usize>>,
     board: Arc<Board>,
 }
 
-impl ThreadRank {
-    fn new(rank: usize, ranks: usize, domain: &Domain, owners: &[u32], board: Arc<Board>) -> Self {
+/// What goes where under one set of owners.
+struct Layout {
+    owners: Vec<u32>,
+    /// Per rank: its chunks, ascending.
+    chunks: Vec<Vec<usize>>,
+    plan: ForcePlan,
+}
+
+impl Layout {
+    fn new(
+        assembly: &ldpm_engine::model::Assembly,
+        ndof: usize,
+        owners: &[u32],
+        ranks: usize,
+    ) -> Self {
         let mut chunks = vec![Vec::new(); ranks];
         for (c, &o) in owners.iter().enumerate() {
             chunks[o as usize].push(c);
         }
-        ThreadRank {
-            rank,
+        Layout {
             owners: owners.to_vec(),
             chunks,
-            plan: ForcePlan::new(&domain.assembly, owners, ranks, domain.ndof),
+            plan: ForcePlan::new(assembly, owners, ranks, ndof),
+        }
+    }
+}
+
+impl ThreadRank {
+    fn new(rank: usize, ranks: usize, domain: &Domain, owners: &[u32], board: Arc<Board>) -> Self {
+        ThreadRank {
+            rank,
+            ranks,
+            layout: Mutex::new(Layout::new(&domain.assembly, domain.ndof, owners, ranks)),
+            moving: None,
+            assembly: domain.assembly.layout_only(),
+            ndof: domain.ndof,
             tv_spans: domain.chunk_tv_spans(),
             board,
         }
+    }
+
+    /// The same rank with every chunk given to the next rank every `every` macro steps
+    /// (`Rebalance::rotate`).
+    fn rotating(mut self, every: u64) -> Self {
+        let owners = self.layout.lock().unwrap().owners.clone();
+        let n = owners.len() as u32;
+        let params = Rebalance {
+            every,
+            rotate: true,
+            ..Rebalance::default()
+        };
+        self.moving = Some(Owners::new(
+            self.rank as u32,
+            self.ranks,
+            &owners,
+            (0..n).collect(),
+            params,
+        ));
+        self
     }
 }
 
 impl ChunkExchange for ThreadRank {
     fn owns(&self, chunk: usize) -> bool {
-        self.owners[chunk] as usize == self.rank
+        match &self.moving {
+            Some(o) => o.owns(chunk),
+            None => self.layout.lock().unwrap().owners[chunk] as usize == self.rank,
+        }
+    }
+    fn owners(&self) -> Option<&Owners> {
+        self.moving.as_ref()
+    }
+    fn send_chunks(&self, data: &[f64], spans: &[Range<usize>], moves: &[ChunkMove]) -> Vec<f64> {
+        let me = self.rank as u32;
+        let mine: Vec<f64> = moves
+            .iter()
+            .filter(|m| m.from == me)
+            .flat_map(|m| data[spans[m.chunk as usize].clone()].iter().copied())
+            .collect();
+        let all = self.board.all_gather(self.rank, mine);
+        let mut pos = vec![0usize; self.ranks];
+        let mut out = Vec::new();
+        for m in moves {
+            let n = spans[m.chunk as usize].len();
+            let p = &mut pos[m.from as usize];
+            if m.to == me {
+                out.extend_from_slice(&all[m.from as usize][*p..*p + n]);
+            }
+            *p += n;
+        }
+        out
+    }
+    fn commit_moves(&self) {
+        if let Some(new) = self.moving.as_ref().and_then(Owners::commit) {
+            *self.layout.lock().unwrap() = Layout::new(&self.assembly, self.ndof, &new, self.ranks);
+        }
     }
     fn exchange(
         &self,
@@ -390,29 +469,37 @@ impl ChunkExchange for ThreadRank {
         energy: &mut [f64],
         with_energy: bool,
     ) {
+        if let Some(o) = self.moving.as_ref().filter(|_| slot_forces.is_some()) {
+            if o.due() {
+                // Rotation ignores the times.
+                o.decide(&vec![0; o.len()]);
+            }
+        }
+        let layout = self.layout.lock().unwrap();
+        let (chunks, plan) = (&layout.chunks, &layout.plan);
         let tv = slot_forces.is_some() && !facet_tv.is_empty();
         let mut mine = Vec::new();
         if let Some(sf) = &slot_forces {
-            self.plan.pack(self.rank, sf, &mut mine);
+            plan.pack(self.rank, sf, &mut mine);
         }
         if tv {
-            for &c in &self.chunks[self.rank] {
+            for &c in &chunks[self.rank] {
                 mine.extend_from_slice(&facet_tv[self.tv_spans[c].clone()]);
             }
         }
         if with_energy {
-            mine.extend(self.chunks[self.rank].iter().map(|&c| energy[c]));
+            mine.extend(chunks[self.rank].iter().map(|&c| energy[c]));
         }
         let all = self.board.all_gather(self.rank, mine);
         let mut slot_forces = slot_forces;
         for (r, data) in all.iter().enumerate().filter(|(r, _)| *r != self.rank) {
             let mut pos = 0;
             if let Some(sf) = slot_forces.as_deref_mut() {
-                pos = self.plan.len(r);
-                self.plan.unpack(r, &data[..pos], sf);
+                pos = plan.len(r);
+                plan.unpack(r, &data[..pos], sf);
             }
             if tv {
-                for &c in &self.chunks[r] {
+                for &c in &chunks[r] {
                     let span = self.tv_spans[c].clone();
                     let n = span.len();
                     facet_tv[span].copy_from_slice(&data[pos..pos + n]);
@@ -420,7 +507,7 @@ impl ChunkExchange for ThreadRank {
                 }
             }
             if with_energy {
-                for &c in &self.chunks[r] {
+                for &c in &chunks[r] {
                     energy[c] = data[pos];
                     pos += 1;
                 }
@@ -429,7 +516,9 @@ impl ChunkExchange for ThreadRank {
         }
     }
     fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
-        let mine: Vec<f64> = self.chunks[self.rank]
+        let layout = self.layout.lock().unwrap();
+        let chunks = &layout.chunks;
+        let mine: Vec<f64> = chunks[self.rank]
             .iter()
             .flat_map(|&c| data[spans[c].clone()].iter().copied())
             .collect();
@@ -439,7 +528,7 @@ impl ChunkExchange for ThreadRank {
         }
         for (r, theirs) in all.iter().enumerate().skip(1) {
             let mut pos = 0;
-            for &c in &self.chunks[r] {
+            for &c in &chunks[r] {
                 let n = spans[c].len();
                 data[spans[c].clone()].copy_from_slice(&theirs[pos..pos + n]);
                 pos += n;
@@ -457,6 +546,7 @@ fn rank_of(
     rank: usize,
     ranks: usize,
     boards: &[Arc<Board>],
+    rotate_every: Option<u64>,
 ) -> (ldpm_engine::run::Prepared, Vec<Vec<bool>>) {
     let prep = common::prepared(text);
     let d;
@@ -470,7 +560,10 @@ fn rank_of(
         d = ldpm_engine::dist::partition(&levels, prep.scene.model.x0.len(), ranks);
         assert_eq!(boards.len(), parts.len());
         for ((p, owners), board) in parts.iter().zip(&d.chunk_owner).zip(boards) {
-            let x = ThreadRank::new(rank, ranks, p.domain, owners, board.clone());
+            let mut x = ThreadRank::new(rank, ranks, p.domain, owners, board.clone());
+            if let Some(every) = rotate_every {
+                x = x.rotating(every);
+            }
             assert!(p.domain.set_exchange(Arc::new(x)).is_ok());
         }
     }
@@ -490,6 +583,8 @@ struct Outcome {
 }
 
 struct PartOutcome {
+    /// Per facet: damage, crack opening and tractions of the snapshot (`Domain::facet_snapshot`).
+    fields: Vec<[u64; 5]>,
     u: Vec<u64>,
     v: Vec<u64>,
     energy: u64,
@@ -508,6 +603,9 @@ fn advance(
 ) -> Outcome {
     let h = prep.stepper.macro_step();
     for n in 0..steps {
+        // As the run loop does between macro steps: chunks decided to move, move.
+        prep.stepper
+            .each_domain_mut(&mut |d| d.between_macro_steps());
         for p in prep.stepper.parts() {
             p.domain.want_stored_energy(n % 2 == 1 || n + 1 == steps);
         }
@@ -531,7 +629,22 @@ fn advance(
                 .collect();
             read.sort_unstable();
             read.dedup();
+            let (f, sigma) = d.facet_snapshot(&p.state.u);
+            let fields = f
+                .iter()
+                .zip(&sigma)
+                .map(|(f, s)| {
+                    [
+                        f.damage.to_bits(),
+                        f.crack_opening.to_bits(),
+                        s[0].to_bits(),
+                        s[1].to_bits(),
+                        s[2].to_bits(),
+                    ]
+                })
+                .collect();
             PartOutcome {
+                fields,
                 u: p.state.u.iter().map(|x| x.to_bits()).collect(),
                 v: p.state.v.iter().map(|x| x.to_bits()).collect(),
                 energy: d.stored_energy(&p.state.u).to_bits(),
@@ -584,7 +697,7 @@ fn ranks_compute_the_volumetric_strains_of_their_tets_only_with_the_one_process_
                             // A pool per rank (1 or 2 threads: the bits do not depend on it).
                             let exec = Exec::with_threads(1 + rank % 2).unwrap();
                             exec.install(|| {
-                                let (mut prep, mine) = rank_of(text, rank, ranks, boards);
+                                let (mut prep, mine) = rank_of(text, rank, ranks, boards, None);
                                 advance(&mut prep, Some(&mine), STEPS)
                             })
                         })
@@ -639,4 +752,90 @@ fn ranks_compute_the_volumetric_strains_of_their_tets_only_with_the_one_process_
             );
         }
     }
+}
+
+/// Chunks moved between ranks during a run: threads play 2 and 3 ranks of the Polymer prisms
+/// (CD; GC on two levels) whose chunks all go to the next rank every 4 macro steps
+/// (`Rebalance::rotate`), the moves made between macro steps as the run loop makes them
+/// (`Stepper::each_domain_mut`, `Domain::between_macro_steps`: history and tractions sent from
+/// the old owners through a real all-gather, `ChunkExchange::send_chunks`). Every rank's u, v
+/// and stored energy stay the one-process bits, rank 0's checkpoint is the one-process block,
+/// and each rank's snapshot fields (`Domain::facet_snapshot`) of its piece — the chunks of the
+/// first partition, which other ranks evaluate by then — are the one-process values, the
+/// facets of other pieces left zero.
+#[test]
+fn chunks_moved_between_ranks_between_steps_keep_the_one_process_bits() {
+    const STEPS: usize = 30;
+    for (name, text) in [
+        ("polymer-cd", include_str!("data/mpi/polymer-cd.ron")),
+        ("polymer-gc", include_str!("data/mpi/polymer-gc.ron")),
+    ] {
+        let reference = advance(&mut common::prepared(text), None, STEPS);
+        let nparts = reference.parts.len();
+        for ranks in [2usize, 3] {
+            let boards: Vec<Arc<Board>> =
+                (0..nparts).map(|_| Arc::new(Board::new(ranks))).collect();
+            let outcomes: Vec<(Outcome, Vec<Vec<bool>>, Vec<u64>)> = std::thread::scope(|s| {
+                let handles: Vec<_> = (0..ranks)
+                    .map(|rank| {
+                        let boards = &boards;
+                        s.spawn(move || {
+                            let exec = Exec::with_threads(1 + rank % 2).unwrap();
+                            exec.install(|| {
+                                let (mut prep, mine) = rank_of(text, rank, ranks, boards, Some(4));
+                                let o = advance(&mut prep, Some(&mine), STEPS);
+                                let moved = prep
+                                    .stepper
+                                    .parts()
+                                    .iter()
+                                    .map(|p| {
+                                        let x = p.domain.exchange().unwrap();
+                                        x.owners().unwrap().stats().chunks_moved
+                                    })
+                                    .collect();
+                                (o, mine, moved)
+                            })
+                        })
+                    })
+                    .collect();
+                handles.into_iter().map(|h| h.join().unwrap()).collect()
+            });
+            for (rank, (o, piece, moved)) in outcomes.iter().enumerate() {
+                for (k, (p, r)) in o.parts.iter().zip(&reference.parts).enumerate() {
+                    let what = format!("{name}, rank {rank} of {ranks}, part {k}");
+                    // 30 steps, a rotation every 4: 7 times every chunk.
+                    assert_eq!(moved[k], 7 * piece[k].len() as u64, "{what}: chunks moved");
+                    assert!(p.u == r.u && p.v == r.v, "{what}: u and v");
+                    assert_eq!(p.energy, r.energy, "{what}: stored energy");
+                    let chunks = piece_facets(text, k, &piece[k]);
+                    let zero = [0u64; 5];
+                    for (f, (got, want)) in p.fields.iter().zip(&r.fields).enumerate() {
+                        if chunks[f] {
+                            assert_eq!(got, want, "{what}: snapshot of facet {f} of its piece");
+                        } else {
+                            assert_eq!(got, &zero, "{what}: facet {f} is another piece's");
+                        }
+                    }
+                }
+            }
+            assert!(
+                outcomes[0].0.checkpoint == reference.checkpoint,
+                "{name}, {ranks} ranks: rank 0's checkpoint after the moves"
+            );
+        }
+    }
+}
+
+/// Per facet of part `k` of the scene: whether it lies in one of the chunks `piece` marks.
+fn piece_facets(text: &str, k: usize, piece: &[bool]) -> Vec<bool> {
+    let prep = common::prepared(text);
+    let parts = prep.stepper.parts();
+    let view = LevelView::of(parts[k].domain, 1);
+    let mut out = vec![false; parts[k].domain.facets.len()];
+    for (c, r) in view.chunk_facets().into_iter().enumerate() {
+        if piece[c] {
+            out[r].fill(true);
+        }
+    }
+    out
 }

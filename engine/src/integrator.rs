@@ -247,7 +247,7 @@ pub trait Stepper: Send {
         Err(CheckpointError::Unsupported)
     }
     /// Call `f` on every part's domain, mutably, in part order: the run loop calls
-    /// [`crate::model::Domain::make_pending_moves`] on each between two macro steps (a
+    /// [`crate::model::Domain::between_macro_steps`] on each between two macro steps (a
     /// distributed run moving assembly chunks between ranks, [`crate::dist::rebalance`]), when
     /// no saved copy of a domain's facet state is pending inside the stepper. The default
     /// (none) keeps the chunks where the first partition put them. Must not allocate.

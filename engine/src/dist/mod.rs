@@ -20,6 +20,9 @@
 //! up to one chunk. A particle is owned by the rank of the first chunk (finest level first, then
 //! chunk order) that touches it; a particle no facet touches by rank 0.
 //!
+//! **Rebalancing** ([`rebalance`]): the owners of a run's chunks may change between macro steps,
+//! by measured chunk times; a chunk's results do not depend on its owner, so neither do the bits.
+//!
 //! **Halos** ([`Halo`]): the particles a rank's chunks touch but another rank owns are its
 //! ghosts; each step their displacements and rotations come from their owners (`recv`, sent by
 //! the owner's matching `send`), and the slot forces a rank computed for them go back to their
@@ -74,10 +77,10 @@ pub trait ChunkExchange: Send + Sync {
     }
 
     /// The owners of a transport that rebalances ([`rebalance`]): the domain then times the
-    /// chunks it evaluates, makes the moves decided at an earlier exchange before its next
-    /// force evaluation ([`ChunkExchange::send_chunks`], [`ChunkExchange::commit_moves`]) and
-    /// gets its snapshot pieces' state from their current owners. `None` (the default): the
-    /// owners never change.
+    /// chunks it evaluates, makes the moves decided at an exchange between the next two macro
+    /// steps ([`Domain::between_macro_steps`]: [`ChunkExchange::send_chunks`],
+    /// [`ChunkExchange::commit_moves`]) and gets its snapshot pieces' state from their current
+    /// owners. `None` (the default): the owners never change.
     fn owners(&self) -> Option<&Owners> {
         None
     }

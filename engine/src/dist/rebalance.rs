@@ -1,21 +1,22 @@
 //! Rebalancing a distributed run by measured chunk costs (issue 14).
 //!
 //! The partition ([`super::partition`]) balances facets × evaluations, but a facet's cost
-//! depends on its state: DamageLattice takes a shortcut for a facet inside its elastic limit,
-//! so the rank whose chunks the wave or the crack reaches first has more work per step, and a
-//! law costs more per facet than another (Polymer against Elastic: 67 % imbalance measured on a
-//! box half of each), and every exchange waits for the slowest rank. A rank's exchange
-//! therefore times every chunk it evaluates, keeping each chunk's shortest evaluation since
-//! the last decision ([`Owners::add_time`]: robust to the moments the operating system takes
-//! the core away, which lengthen single evaluations); every [`Rebalance::every`] force
-//! evaluations of a domain the ranks
-//! share their chunks' times in the exchange they make anyway, and every rank computes the same
-//! new owners from the same numbers ([`Owners::decide`]: recursive bisection of the level's
-//! chunks along the Morton curve weighted by their measured times, taken only when it lowers
-//! the measured imbalance by a margin). At the start of the next force evaluation the domain
-//! moves the material history and tractions of the chunks that change hands from their old
-//! owners to the new ones (a collective, [`super::ChunkExchange::send_chunks`]) and switches
-//! ([`super::ChunkExchange::commit_moves`]).
+//! depends on its state (DamageLattice takes a shortcut for a facet inside its elastic limit)
+//! and on its law (Polymer against Elastic: 64–67 % imbalance measured on a box half of each),
+//! and every exchange waits for the slowest rank. A rank's exchange therefore times every chunk
+//! it evaluates, keeping each chunk's shortest evaluation since the last decision
+//! ([`Owners::add_time`]: robust to the moments the operating system takes the core away,
+//! which lengthen single evaluations). Every [`Rebalance::every`] macro steps
+//! ([`Owners::macro_step`], counted between macro steps by the run loop) the ranks share their
+//! chunks' times in the next force exchange they make anyway, and every rank computes the
+//! same new owners from the same numbers ([`Owners::decide`]: recursive bisection of the
+//! level's chunks along the Morton curve weighted by their measured times, taken only when it
+//! lowers the measured imbalance by a margin). Between the next two macro steps
+//! ([`crate::model::Domain::between_macro_steps`]) the domain moves the material history and
+//! tractions of the chunks that change hands from their old owners to the new ones (a
+//! collective, [`super::ChunkExchange::send_chunks`]) and switches
+//! ([`super::ChunkExchange::commit_moves`]); the force evaluations before that run on the old
+//! owners.
 //!
 //! A chunk's results do not depend on which rank computes it, so the bits of the run stay those
 //! of one process whatever the owners, the timings or the moves. The snapshot pieces stay those
@@ -28,8 +29,8 @@ use std::sync::Mutex;
 /// When and how a distributed run rebalances its chunks (a plain struct of parameters).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rebalance {
-    /// Force evaluations of a domain between two decisions (0: never rebalance, the owners of
-    /// the first partition throughout).
+    /// Macro steps between two decisions (0: never rebalance, the owners of the first
+    /// partition throughout).
     pub every: u64,
     /// Measured imbalance [-] (the slowest rank's chunk time over the mean, minus 1) above
     /// which the chunks are re-cut; the new cut is taken only if it lowers the measured
@@ -97,8 +98,10 @@ pub struct Owners {
     nanos: Vec<AtomicU64>,
     /// The parameters.
     params: Rebalance,
-    /// Force exchanges so far.
-    exchanges: AtomicU64,
+    /// Macro steps so far ([`Owners::macro_step`]).
+    steps: AtomicU64,
+    /// Whether the next force exchange carries the chunk times for a decision.
+    armed: AtomicBool,
     /// Whether `pending` holds owners not yet committed.
     has_pending: AtomicBool,
     /// The owners decided and not yet committed.
@@ -130,7 +133,8 @@ impl Owners {
             order,
             nanos: owners.iter().map(|_| AtomicU64::new(u64::MAX)).collect(),
             params,
-            exchanges: AtomicU64::new(0),
+            steps: AtomicU64::new(0),
+            armed: AtomicBool::new(false),
             has_pending: AtomicBool::new(false),
             pending: Mutex::new(None),
             stats: Mutex::new(RebalanceStats::default()),
@@ -184,11 +188,19 @@ impl Owners {
         self.nanos[c].fetch_min(nanos, Ordering::Relaxed);
     }
 
+    /// Called between two macro steps (on every rank alike): every [`Rebalance::every`] of
+    /// them, the next force exchange carries the chunk times for a decision.
+    pub fn macro_step(&self) {
+        let n = self.steps.fetch_add(1, Ordering::Relaxed) + 1;
+        if self.params.every > 0 && n.is_multiple_of(self.params.every) {
+            self.armed.store(true, Ordering::Relaxed);
+        }
+    }
+
     /// Called at every force exchange (on every rank alike): whether this one carries the
-    /// chunk times for a decision.
+    /// chunk times for a decision (the first after every [`Rebalance::every`] macro steps).
     pub fn due(&self) -> bool {
-        let n = self.exchanges.fetch_add(1, Ordering::Relaxed) + 1;
-        self.params.every > 0 && n.is_multiple_of(self.params.every)
+        self.armed.swap(false, Ordering::Relaxed)
     }
 
     /// The times [ns] of this rank's chunks (ascending chunks): each one's shortest
@@ -243,10 +255,10 @@ impl Owners {
             s.last_imbalance = now;
             s.max_imbalance = s.max_imbalance.max(now);
         }
-        if new != current {
-            *self.pending.lock().unwrap_or_else(|e| e.into_inner()) = Some(new);
-            self.has_pending.store(true, Ordering::Release);
-        }
+        // A decision replaces an earlier one not yet committed (and a kept cut cancels it).
+        let mut pending = self.pending.lock().unwrap_or_else(|e| e.into_inner());
+        *pending = (new != current).then_some(new);
+        self.has_pending.store(pending.is_some(), Ordering::Release);
     }
 
     /// Whether owners were decided and not yet committed (one atomic load).
@@ -274,6 +286,10 @@ impl Owners {
         let moved = moves(&self.current(), &new).len() as u64;
         for (o, &n) in self.owner.iter().zip(&new) {
             o.store(n, Ordering::Relaxed);
+        }
+        // Times a rank took of chunks it gives away would otherwise wait for their return.
+        for t in &self.nanos {
+            t.store(u64::MAX, Ordering::Relaxed);
         }
         self.has_pending.store(false, Ordering::Release);
         let mut s = self.stats.lock().unwrap_or_else(|e| e.into_inner());
@@ -438,19 +454,33 @@ mod tests {
     #[test]
     fn decisions_come_every_given_exchanges_and_times_are_reset() {
         let o = owners(&[0, 0, 1], 2, ON);
-        assert_eq!(
-            (0..6).map(|_| o.due()).collect::<Vec<_>>(),
-            [false, true, false, true, false, true]
-        );
+        let due: Vec<bool> = (0..6)
+            .map(|_| {
+                o.macro_step();
+                // Two force exchanges in every macro step: only the first carries the times.
+                let first = o.due();
+                assert!(!o.due());
+                first
+            })
+            .collect();
+        assert_eq!(due, [false, true, false, true, false, true]);
         o.add_time(0, 5);
         o.add_time(1, 7);
         o.add_time(0, 3);
         o.add_time(0, 9);
-        assert_eq!(o.take_times(), [3, 7], "rank 0's chunks 0 and 1: their shortest");
+        assert_eq!(
+            o.take_times(),
+            [3, 7],
+            "rank 0's chunks 0 and 1: their shortest"
+        );
         assert_eq!(o.take_times(), [0, 0]);
         let off = owners(&[0, 1], 2, Rebalance::default());
         assert!(
-            !off.timing() && !(0..10).any(|_| off.due()),
+            !off.timing()
+                && !(0..10).any(|_| {
+                    off.macro_step();
+                    off.due()
+                }),
             "every: 0 never decides"
         );
     }

@@ -194,7 +194,8 @@ impl Domain {
         let mut needed = vec![false; nt];
         let mut first = vec![u32::MAX; nt];
         // A rank that rebalances also keeps the tets of its snapshot pieces' chunks current
-        // (their crack openings read them), wherever those chunks are evaluated now.
+        // (a law's crack opening may read ε_V: `FacetPoint::volumetric_strain`; none of the
+        // built-in laws' does, so no test here tells), wherever those chunks are evaluated now.
         let owners = x.owners();
         for (c, r) in chunks.iter().enumerate() {
             let mine = x.owns(c) || owners.is_some_and(|o| o.in_piece(c));
@@ -362,21 +363,26 @@ impl Domain {
         self.add_volumetric_forces(f_int);
     }
 
-    /// A distributed run that rebalances ([`crate::dist::rebalance`]): if new chunk owners were
+    /// Called by the run loop between two macro steps ([`crate::integrator::Stepper::each_domain_mut`],
+    /// where no stepper holds a saved copy of the facet state it would later restore). In a
+    /// distributed run that rebalances ([`crate::dist::rebalance`]): if new chunk owners were
     /// decided at an exchange of the last macro step, move the material history and tractions
     /// of the chunks that change hands from their old owners to the new ones (a collective
     /// every rank joins between the same two macro steps: the decision is the same on every
-    /// rank), switch to the new owners and list this rank's needed tets again. Nothing
-    /// otherwise (one atomic load). The run loop calls it between macro steps
-    /// ([`crate::integrator::Stepper::each_domain_mut`]), where no stepper holds a saved copy of
-    /// the facet state it would later restore.
-    pub fn make_pending_moves(&mut self) {
+    /// rank), switch to the new owners and list this rank's needed tets again; then count the
+    /// macro step ([`crate::dist::Owners::macro_step`]). Nothing otherwise (an atomic load or
+    /// two; nothing at all on one process).
+    pub fn between_macro_steps(&mut self) {
         let Some(x) = self.share.get().map(|s| s.exchange.clone()) else {
             return;
         };
-        let Some(o) = x.owners().filter(|o| o.has_pending()) else {
+        let Some(o) = x.owners() else {
             return;
         };
+        o.macro_step();
+        if !o.has_pending() {
+            return;
+        }
         let moves = o.pending_moves();
         let rank = o.rank();
         let spans = self.chunk_history_spans();
@@ -402,7 +408,7 @@ impl Domain {
     }
 
     /// The exchange of a distributed run, if one is set ([`Domain::set_exchange`]).
-    pub(crate) fn exchange(&self) -> Option<&dyn crate::dist::ChunkExchange> {
+    pub fn exchange(&self) -> Option<&dyn crate::dist::ChunkExchange> {
         self.share.get().map(|s| &*s.exchange)
     }
 
@@ -693,7 +699,8 @@ impl Domain {
 
     /// Heap bytes held by this domain, (attributed to facets, attributed to particles), for
     /// `ldpm check`. Facets: geometry, tractions, history, assembly layout and scratch, tets
-    /// (a tet belongs to its 12 facets). Particles: ids, positions, masses and inverse masses,
+    /// (a tet belongs to its 12 facets), a distributed rank's tet lists (its exchange's own
+    /// buffers are not counted). Particles: ids, positions, masses and inverse masses,
     /// the particle → slot index, and the boundary lists. The integrator's state vectors are
     /// not included.
     pub fn bytes(&self) -> (usize, usize) {
@@ -711,7 +718,11 @@ impl Domain {
                 * size_of::<f64>()
             + self.ranges.capacity() * size_of::<MaterialRange>()
             + self.assembly.n_chunks() * size_of::<f64>()
-            + self.materials.capacity() * size_of::<Arc<dyn MaterialKernel>>();
+            + self.materials.capacity() * size_of::<Arc<dyn MaterialKernel>>()
+            + self.share.get().map_or(0, |s| {
+                (s.needed_tets.capacity() + s.tet_order.capacity()) * size_of::<u32>()
+                    + s.tet_spans.capacity() * size_of::<Range<usize>>()
+            });
         let particle_bytes = self.global.capacity() * size_of::<u32>()
             + self.x0.capacity() * size_of::<DVec3>()
             + (self.mass.capacity() + self.inv_mass.capacity()) * size_of::<f64>()

@@ -642,8 +642,9 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             cause = Some("the requested stop (--stop-after, RunOptions::stop_after)".into());
             break;
         }
-        // A distributed run's chunks decided to move at the last step move now (collective).
-        stepper.each_domain_mut(&mut |d| d.make_pending_moves());
+        // A distributed run's chunks decided to move at the last step move now, and the
+        // macro steps between decisions are counted (collective).
+        stepper.each_domain_mut(&mut |d| d.between_macro_steps());
         // A step whose state is recorded computes its stored energy with its forces.
         for p in stepper.parts().iter() {
             p.domain.want_stored_energy(scheduled(step + 1));
@@ -667,6 +668,10 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         if let Some(e) = snaps.as_ref().and_then(Snapshots::error) {
             stopped.get_or_insert((Status::Error, e));
         }
+        // An output error of this process alone (the history row, the writer) reaches the hook
+        // now: on a distributed run's rank the hook ends the job, before the snapshot below
+        // could start a collective the other ranks are not making (moved chunks' state).
+        output_failed(opts, &stopped);
         if let Some(s) = snaps
             .as_mut()
             .filter(|s| finite && s.error().is_none() && s.due(step, stopped.is_some()))
