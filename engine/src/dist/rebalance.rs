@@ -10,8 +10,8 @@
 //! ([`Owners::macro_step`], counted between macro steps by the run loop) the ranks share their
 //! chunks' times in the next force exchange they make anyway, and every rank computes the
 //! same new owners from the same numbers ([`Owners::decide`]: recursive bisection of the
-//! level's chunks along the Morton curve weighted by their measured times, taken only when it
-//! lowers the measured imbalance by a margin). Between the next two macro steps
+//! level's chunks along the Morton curve weighted by their measured times, taken only when the
+//! imbalance was measured at two decisions in a row and the new cut lowers it by a margin). Between the next two macro steps
 //! ([`crate::model::Domain::between_macro_steps`]) the domain moves the material history and
 //! tractions of the chunks that change hands from their old owners to the new ones (a
 //! collective, [`super::ChunkExchange::send_chunks`]) and switches
@@ -102,6 +102,8 @@ pub struct Owners {
     steps: AtomicU64,
     /// Whether the next force exchange carries the chunk times for a decision.
     armed: AtomicBool,
+    /// Whether the last decision measured an imbalance above the threshold.
+    over: AtomicBool,
     /// Whether `pending` holds owners not yet committed.
     has_pending: AtomicBool,
     /// The owners decided and not yet committed.
@@ -135,6 +137,7 @@ impl Owners {
             params,
             steps: AtomicU64::new(0),
             armed: AtomicBool::new(false),
+            over: AtomicBool::new(false),
             has_pending: AtomicBool::new(false),
             pending: Mutex::new(None),
             stats: Mutex::new(RebalanceStats::default()),
@@ -217,8 +220,9 @@ impl Owners {
 
     /// Decide from every chunk's time `nanos` (chunk order; the same numbers on every rank,
     /// so the same decision): the chunks re-cut by recursive bisection of the Morton order
-    /// weighted by their times, kept as pending if that lowers the measured imbalance by at
-    /// least half the threshold and the current imbalance is above it.
+    /// weighted by their times, kept as pending if the current imbalance is above the
+    /// threshold at this decision and at the one before, and the new cut lowers it by at least
+    /// half the threshold.
     pub fn decide(&self, nanos: &[u64]) {
         assert_eq!(nanos.len(), self.len(), "a time per chunk");
         let current = self.current();
@@ -243,7 +247,11 @@ impl Owners {
                 imbalance(&current, nanos, self.ranks),
                 imbalance(&new, nanos, self.ranks),
             );
-            if now <= self.params.threshold || then > now - 0.5 * self.params.threshold {
+            // A window of imbalance alone may be another process taking a core for a while:
+            // only an imbalance measured at two decisions in a row re-cuts.
+            let over = now > self.params.threshold;
+            let before = self.over.swap(over, Ordering::Relaxed);
+            if !over || !before || then > now - 0.5 * self.params.threshold {
                 new.clone_from(&current);
             }
             new
@@ -287,10 +295,12 @@ impl Owners {
         for (o, &n) in self.owner.iter().zip(&new) {
             o.store(n, Ordering::Relaxed);
         }
-        // Times a rank took of chunks it gives away would otherwise wait for their return.
+        // Times a rank took of chunks it gives away would otherwise wait for their return;
+        // and the new cut is measured for two windows before the next.
         for t in &self.nanos {
             t.store(u64::MAX, Ordering::Relaxed);
         }
+        self.over.store(false, Ordering::Relaxed);
         self.has_pending.store(false, Ordering::Release);
         let mut s = self.stats.lock().unwrap_or_else(|e| e.into_inner());
         s.rebalances += 1;
@@ -390,7 +400,9 @@ mod tests {
         let t = [10, 10, 10, 10, 30, 30, 30, 30];
         assert!((imbalance(&o.current(), &t, 2) - 0.5).abs() < 1e-12);
         o.decide(&t);
-        assert!(o.has_pending());
+        assert!(!o.has_pending(), "one window of imbalance is not enough");
+        o.decide(&t);
+        assert!(o.has_pending(), "the second in a row re-cuts");
         let m = o.pending_moves();
         assert_eq!(
             m,
@@ -418,7 +430,7 @@ mod tests {
         assert_eq!(
             o.stats(),
             RebalanceStats {
-                decisions: 1,
+                decisions: 2,
                 rebalances: 1,
                 chunks_moved: 1,
                 last_imbalance: 0.5,
@@ -431,6 +443,7 @@ mod tests {
     fn a_balanced_or_unimprovable_cut_is_kept() {
         let o = owners(&[0, 0, 1, 1], 2, ON);
         o.decide(&[10, 11, 10, 10]);
+        o.decide(&[10, 11, 10, 10]);
         assert!(
             !o.has_pending(),
             "2.4 % imbalance is under the 5 % threshold"
@@ -438,14 +451,22 @@ mod tests {
         // One heavy chunk: no cut does better than it.
         let o = owners(&[0, 1, 1, 1], 2, ON);
         o.decide(&[100, 1, 1, 1]);
+        o.decide(&[100, 1, 1, 1]);
         assert!(!o.has_pending(), "the heavy chunk alone is the best cut");
-        assert_eq!(o.stats().decisions, 1);
+        assert_eq!(o.stats().decisions, 2);
+        // An imbalance between balanced windows: not two in a row.
+        let o = owners(&[0, 0, 1, 1], 2, ON);
+        for t in [[10, 10, 30, 30], [10, 10, 10, 10], [10, 10, 30, 30]] {
+            o.decide(&t);
+            assert!(!o.has_pending(), "{t:?}");
+        }
     }
 
     #[test]
     fn the_cut_follows_the_morton_order_not_the_chunk_numbers() {
         // Chunks in the order 3, 2, 1, 0 along the curve: rank 0 gets a prefix of that order.
         let o = Owners::new(1, 2, &[1, 1, 0, 0], vec![3, 2, 1, 0], ON);
+        o.decide(&[30, 30, 10, 10]);
         o.decide(&[30, 30, 10, 10]);
         assert_eq!(o.commit(), Some(vec![1, 0, 0, 0]));
         assert!(o.owns(0) && !o.owns(1));
