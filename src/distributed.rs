@@ -25,7 +25,7 @@
 //! chunks it evaluates; every N macro steps the times ride with a force exchange, every rank
 //! computes the same new cut from them, and between the next two macro steps the history and
 //! tractions of the chunks that change hands go from their old owners to the new ones
-//! ([`ChunkExchange::send_chunks`], one `MPI_Allgatherv` per array). The snapshot pieces stay
+//! ([`ChunkExchange::send_chunks`], one `MPI_Alltoallv` per array). The snapshot pieces stay
 //! those of the first partition.
 //!
 //! Stops: a signal on any rank is agreed at the next force evaluation (its number rides with

@@ -959,3 +959,42 @@ fn chunks_moved_between_ranks_during_the_run_keep_the_single_process_outputs() {
         "the checkpoint after chunks moved differs from one process's"
     );
 }
+
+/// The largest measured imbalance [%] a distributed run's rank 0 reports.
+fn max_imbalance(stderr: &str) -> f64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("distributed: rebalancing every"))
+        .unwrap_or_else(|| panic!("no rebalancing line: {stderr}"));
+    let (_, after) = line.split_once("at most ").unwrap();
+    after.trim_end_matches(" %").parse().unwrap()
+}
+
+/// A cut taken by the measured times themselves (no rotation): the Polymer prism with its
+/// lower half Elastic (a cheaper law per facet; the partition balances facets, so the rank with
+/// more Polymer has more work) on 2 ranks, deciding every 2 macro steps: rank 0 reports a
+/// measured imbalance above 20 % and at least one new cut, and history.csv is the
+/// single-process file.
+#[test]
+fn a_measured_imbalance_between_two_laws_is_cut_away_with_the_single_process_history() {
+    let dir = scratch("measured-cut");
+    let scene = dir.join("half-elastic.ron");
+    let t = std::fs::read_to_string(data("polymer-cd.ron")).unwrap();
+    let t = t.replace("max: (1, 1, 0.006)", "max: (1, 1, 0.04)");
+    assert!(t.contains("max: (1, 1, 0.04)"), "{t}");
+    std::fs::write(&scene, t).unwrap();
+    let arg = scene.to_str().unwrap();
+    let one = dir.join("single");
+    single(&["run", arg, "--out", one.to_str().unwrap()], 0);
+    let out = dir.join("np2");
+    let o = out.to_str().unwrap();
+    let run = ranks(2, &["run", arg, "--out", o, "--rebalance-every", "2"], 0);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(max_imbalance(&stderr) > 20.0, "{stderr}");
+    assert!(new_cuts(&stderr) >= 1, "{stderr}");
+    let h = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert!(
+        h == std::fs::read_to_string(one.join("history.csv")).unwrap(),
+        "history.csv differs from one process after measured cuts"
+    );
+}

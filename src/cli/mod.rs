@@ -75,9 +75,10 @@ pub enum Cmd {
         #[arg(long)]
         profile: bool,
         /// A distributed run (mpirun, feature `mpi`): every this many macro steps the ranks
-        /// compare the measured times of their assembly chunks and move chunks from the
-        /// slowest ranks when the imbalance is above 5 % (the results stay the same bits).
-        /// 0: never. Ignored by a one-process run.
+        /// compare the measured times of their assembly chunks; when the imbalance was above
+        /// 5 % at two such decisions in a row and a new cut (bisection of each part's chunks
+        /// by their times) lowers it by 2.5 points, chunks move between ranks (the results
+        /// stay the same bits). 0: never. Ignored by a one-process run.
         #[arg(long, value_name = "STEPS", default_value_t = 5)]
         rebalance_every: u64,
     },

@@ -665,7 +665,10 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             io(rec.record(step, t, &*stepper, &tt, err), &mut stopped);
         }
         // A failed write of the snapshot writer ends the run (one atomic load per step).
-        if let Some(e) = snaps.as_ref().and_then(Snapshots::error) {
+        // Read once: the writer thread may fail at any moment, and every rank of a distributed
+        // run must decide alike whether it writes the snapshot below (a collective).
+        let writer_failed = snaps.as_ref().and_then(Snapshots::error);
+        if let Some(e) = writer_failed.clone() {
             stopped.get_or_insert((Status::Error, e));
         }
         // An output error of this process alone (the history row, the writer) reaches the hook
@@ -674,7 +677,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         output_failed(opts, &stopped);
         if let Some(s) = snaps
             .as_mut()
-            .filter(|s| finite && s.error().is_none() && s.due(step, stopped.is_some()))
+            .filter(|s| finite && writer_failed.is_none() && s.due(step, stopped.is_some()))
         {
             let clock = Instant::now();
             io(

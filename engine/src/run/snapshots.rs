@@ -513,9 +513,9 @@ impl Snapshots {
         t: f64,
         files: &mut Vec<String>,
     ) -> Result<(), String> {
-        if let Some(e) = self.error() {
-            return Err(e);
-        }
+        // The facet fields first: in a distributed run whose chunks moved they are a
+        // collective (`Domain::facet_snapshot`), which every rank must join even if its own
+        // writer has just failed (the error below then ends the job through the run's hook).
         let (u, v, theta) = global_fields(model, parts);
         let nf = model.facets.len();
         let mut damage = vec![0.0; nf];
@@ -531,6 +531,9 @@ impl Snapshots {
                 stress[m] = s;
                 level[m] = p.level as u32;
             }
+        }
+        if let Some(e) = self.error() {
+            return Err(e);
         }
         let mut job = Job {
             number: self.count,
