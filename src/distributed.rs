@@ -37,7 +37,7 @@ use crate::cli::Failure;
 use crate::summary_text;
 use ldpm_engine::dist::rebalance::chunk_order;
 use ldpm_engine::dist::{
-    partition, ChunkExchange, ChunkMove, ForcePlan, LevelView, Owners, Rebalance,
+    chunks_by_rank, partition, ChunkExchange, ChunkMove, ForcePlan, LevelView, Owners, Rebalance,
 };
 use ldpm_engine::exec::Exec;
 use ldpm_engine::model::Assembly;
@@ -453,6 +453,19 @@ static MPI_CALLS: Mutex<()> = Mutex::new(());
 // evaluation runs.
 unsafe impl Send for Inner {}
 
+/// The MPI counts and displacements of a varcount collective whose parts have `lens` values,
+/// and their total; `too_many` is the message if one does not fit an MPI count.
+fn counts_and_displs(lens: &[usize], too_many: &str) -> (Vec<Count>, Vec<Count>, usize) {
+    let count = |n: usize| Count::try_from(n).expect(too_many);
+    let mut displs = Vec::with_capacity(lens.len());
+    let mut at = 0;
+    for &n in lens {
+        displs.push(count(at));
+        at += n;
+    }
+    (lens.iter().map(|&n| count(n)).collect(), displs, at)
+}
+
 /// What the exchange of one domain sends where, a function of the chunk owners (rebuilt when
 /// rebalancing moves chunks).
 struct Layout {
@@ -473,10 +486,7 @@ impl Layout {
         tv_spans: &[Range<usize>],
     ) -> Self {
         let plan = ForcePlan::new(assembly, owners, size, ndof);
-        let mut chunks = vec![Vec::new(); size];
-        for (c, &o) in owners.iter().enumerate() {
-            chunks[o as usize].push(c);
-        }
+        let chunks = chunks_by_rank(owners, size);
         let tv_len: Vec<usize> = chunks
             .iter()
             .map(|cs| cs.iter().map(|&c| tv_spans[c].len()).sum())
@@ -573,35 +583,22 @@ impl ChunkExchange for MpiExchange {
         let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let me = self.rank as u32;
         let len = |m: &ChunkMove| spans[m.chunk as usize].len();
-        let count =
-            |n: usize| Count::try_from(n).expect("a rebalance moves at most 2^31 - 1 values");
-        let displs = |counts: &[Count]| -> Vec<Count> {
-            let mut at = 0;
-            counts
-                .iter()
-                .map(|&n| {
-                    let d = at;
-                    at += n;
-                    d
-                })
-                .collect()
-        };
+        const TOO_MANY: &str = "a rebalance moves at most 2^31 - 1 values";
         let mut send = Vec::new();
-        let mut send_counts = vec![0 as Count; self.size];
-        for (to, c) in send_counts.iter_mut().enumerate() {
+        let mut send_lens = vec![0usize; self.size];
+        for (to, n) in send_lens.iter_mut().enumerate() {
             let before = send.len();
             for m in moves.iter().filter(|m| m.from == me && m.to as usize == to) {
                 send.extend_from_slice(&data[spans[m.chunk as usize].clone()]);
             }
-            *c = count(send.len() - before);
+            *n = send.len() - before;
         }
-        let mut recv_counts = vec![0usize; self.size];
+        let mut recv_lens = vec![0usize; self.size];
         for m in moves.iter().filter(|m| m.to == me) {
-            recv_counts[m.from as usize] += len(m);
+            recv_lens[m.from as usize] += len(m);
         }
-        let recv_counts: Vec<Count> = recv_counts.into_iter().map(count).collect();
-        let (send_displs, recv_displs) = (displs(&send_counts), displs(&recv_counts));
-        let total: usize = recv_counts.iter().map(|&n| n as usize).sum();
+        let (send_counts, send_displs, _) = counts_and_displs(&send_lens, TOO_MANY);
+        let (recv_counts, recv_displs, total) = counts_and_displs(&recv_lens, TOO_MANY);
         let mut recv = vec![0.0; total];
         {
             let part = Partition::new(&send[..], &send_counts[..], &send_displs[..]);
@@ -768,20 +765,14 @@ impl ChunkExchange for MpiExchange {
             .iter()
             .flat_map(|&c| data[spans[c].clone()].iter().copied())
             .collect();
-        let count = |n: usize| {
-            Count::try_from(n).expect("a checkpoint gathers at most 2^31 - 1 values of a domain")
-        };
         let lens: Vec<usize> = chunks
             .iter()
             .map(|cs| cs.iter().map(|&c| spans[c].len()).sum())
             .collect();
-        let counts: Vec<Count> = lens.iter().map(|&n| count(n)).collect();
-        let mut displs = Vec::with_capacity(lens.len());
-        let mut at = 0;
-        for &n in &lens {
-            displs.push(count(at));
-            at += n;
-        }
+        let (counts, displs, at) = counts_and_displs(
+            &lens,
+            "a checkpoint gathers at most 2^31 - 1 values of a domain",
+        );
         let root = guard.comm.process_at_rank(0);
         if self.rank != 0 {
             root.gather_varcount_into(&send[..]);

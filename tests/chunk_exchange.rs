@@ -380,13 +380,9 @@ impl Layout {
         owners: &[u32],
         ranks: usize,
     ) -> Self {
-        let mut chunks = vec![Vec::new(); ranks];
-        for (c, &o) in owners.iter().enumerate() {
-            chunks[o as usize].push(c);
-        }
         Layout {
             owners: owners.to_vec(),
-            chunks,
+            chunks: ldpm_engine::dist::chunks_by_rank(owners, ranks),
             plan: ForcePlan::new(assembly, owners, ranks, ndof),
         }
     }
@@ -575,6 +571,24 @@ fn rank_of(
     (prep, mine)
 }
 
+/// Run `rank_run(rank)` for every rank below `ranks` on a thread of its own, each in a pool
+/// of its own (1 or 2 threads: the bits do not depend on it), and collect what they return in
+/// rank order.
+fn play_ranks<T: Send>(ranks: usize, rank_run: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..ranks)
+            .map(|rank| {
+                let rank_run = &rank_run;
+                s.spawn(move || {
+                    let exec = Exec::with_threads(1 + rank % 2).unwrap();
+                    exec.install(|| rank_run(rank))
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
 /// What a run leaves to compare: per part u, v, the stored energy, every tet's ε_V, the
 /// needed tets and the tets the rank's chunks read; and the checkpoint block of the stepper.
 struct Outcome {
@@ -689,21 +703,9 @@ fn ranks_compute_the_volumetric_strains_of_their_tets_only_with_the_one_process_
         for ranks in [2usize, 3] {
             let boards: Vec<Arc<Board>> =
                 (0..nparts).map(|_| Arc::new(Board::new(ranks))).collect();
-            let outcomes: Vec<Outcome> = std::thread::scope(|s| {
-                let handles: Vec<_> = (0..ranks)
-                    .map(|rank| {
-                        let boards = &boards;
-                        s.spawn(move || {
-                            // A pool per rank (1 or 2 threads: the bits do not depend on it).
-                            let exec = Exec::with_threads(1 + rank % 2).unwrap();
-                            exec.install(|| {
-                                let (mut prep, mine) = rank_of(text, rank, ranks, boards, None);
-                                advance(&mut prep, Some(&mine), STEPS)
-                            })
-                        })
-                    })
-                    .collect();
-                handles.into_iter().map(|h| h.join().unwrap()).collect()
+            let outcomes: Vec<Outcome> = play_ranks(ranks, |rank| {
+                let (mut prep, mine) = rank_of(text, rank, ranks, &boards, None);
+                advance(&mut prep, Some(&mine), STEPS)
             });
             let mut skipped = 0;
             for (rank, o) in outcomes.iter().enumerate() {
@@ -775,30 +777,19 @@ fn chunks_moved_between_ranks_between_steps_keep_the_one_process_bits() {
         for ranks in [2usize, 3] {
             let boards: Vec<Arc<Board>> =
                 (0..nparts).map(|_| Arc::new(Board::new(ranks))).collect();
-            let outcomes: Vec<(Outcome, Vec<Vec<bool>>, Vec<u64>)> = std::thread::scope(|s| {
-                let handles: Vec<_> = (0..ranks)
-                    .map(|rank| {
-                        let boards = &boards;
-                        s.spawn(move || {
-                            let exec = Exec::with_threads(1 + rank % 2).unwrap();
-                            exec.install(|| {
-                                let (mut prep, mine) = rank_of(text, rank, ranks, boards, Some(4));
-                                let o = advance(&mut prep, Some(&mine), STEPS);
-                                let moved = prep
-                                    .stepper
-                                    .parts()
-                                    .iter()
-                                    .map(|p| {
-                                        let x = p.domain.exchange().unwrap();
-                                        x.owners().unwrap().stats().chunks_moved
-                                    })
-                                    .collect();
-                                (o, mine, moved)
-                            })
-                        })
+            let outcomes: Vec<(Outcome, Vec<Vec<bool>>, Vec<u64>)> = play_ranks(ranks, |rank| {
+                let (mut prep, mine) = rank_of(text, rank, ranks, &boards, Some(4));
+                let o = advance(&mut prep, Some(&mine), STEPS);
+                let moved = prep
+                    .stepper
+                    .parts()
+                    .iter()
+                    .map(|p| {
+                        let x = p.domain.exchange().unwrap();
+                        x.owners().unwrap().stats().chunks_moved
                     })
                     .collect();
-                handles.into_iter().map(|h| h.join().unwrap()).collect()
+                (o, mine, moved)
             });
             for (rank, (o, piece, moved)) in outcomes.iter().enumerate() {
                 for (k, (p, r)) in o.parts.iter().zip(&reference.parts).enumerate() {

@@ -870,13 +870,17 @@ fn a_bad_scene_gives_the_single_process_message_once() {
     }
 }
 
-/// The new cuts a distributed run's rank 0 reports (`distributed: rebalancing …`).
-fn new_cuts(stderr: &str) -> u64 {
-    let line = stderr
+/// The line `distributed: rebalancing …` of a distributed run's rank 0.
+fn rebalancing_line(stderr: &str) -> &str {
+    stderr
         .lines()
         .find(|l| l.starts_with("distributed: rebalancing every"))
-        .unwrap_or_else(|| panic!("no rebalancing line: {stderr}"));
-    let (before, _) = line.split_once(" new cuts").unwrap();
+        .unwrap_or_else(|| panic!("no rebalancing line: {stderr}"))
+}
+
+/// The new cuts a distributed run's rank 0 reports (`distributed: rebalancing …`).
+fn new_cuts(stderr: &str) -> u64 {
+    let (before, _) = rebalancing_line(stderr).split_once(" new cuts").unwrap();
     before.rsplit(' ').next().unwrap().parse().unwrap()
 }
 
@@ -962,11 +966,7 @@ fn chunks_moved_between_ranks_during_the_run_keep_the_single_process_outputs() {
 
 /// The largest measured imbalance [%] a distributed run's rank 0 reports.
 fn max_imbalance(stderr: &str) -> f64 {
-    let line = stderr
-        .lines()
-        .find(|l| l.starts_with("distributed: rebalancing every"))
-        .unwrap_or_else(|| panic!("no rebalancing line: {stderr}"));
-    let (_, after) = line.split_once("at most ").unwrap();
+    let (_, after) = rebalancing_line(stderr).split_once("at most ").unwrap();
     after.trim_end_matches(" %").parse().unwrap()
 }
 

@@ -103,6 +103,15 @@ pub trait ChunkExchange: Send + Sync {
     fn commit_moves(&self) {}
 }
 
+/// Per rank below `ranks`: the chunks `owners` (per chunk, its owner) give it, ascending.
+pub fn chunks_by_rank(owners: &[u32], ranks: usize) -> Vec<Vec<usize>> {
+    let mut chunks = vec![Vec::new(); ranks];
+    for (c, &o) in owners.iter().enumerate() {
+        chunks[o as usize].push(c);
+    }
+    chunks
+}
+
 /// One level of a run as the partition sees it: a domain's facets and assembly layout, and how
 /// many times per coarse step its forces are evaluated.
 #[derive(Clone, Copy, Debug)]
@@ -370,11 +379,7 @@ impl Decomposition {
 
     /// Load imbalance: the largest rank's work over the mean, minus 1 (0 = perfect).
     pub fn imbalance(&self) -> f64 {
-        let total: u64 = self.work.iter().sum();
-        if total == 0 {
-            return 0.0;
-        }
-        let max = *self.work.iter().max().unwrap_or(&0) as f64;
-        max * self.ranks as f64 / total as f64 - 1.0
+        let work: Vec<u128> = self.work.iter().map(|&w| u128::from(w)).collect();
+        rebalance::max_over_mean(&work)
     }
 }

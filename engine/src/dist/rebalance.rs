@@ -226,6 +226,7 @@ impl Owners {
     pub fn decide(&self, nanos: &[u64]) {
         assert_eq!(nanos.len(), self.len(), "a time per chunk");
         let current = self.current();
+        let now = imbalance(&current, nanos, self.ranks);
         let new = if self.params.rotate {
             current
                 .iter()
@@ -243,10 +244,7 @@ impl Owners {
             for (&c, &o) in self.order.iter().zip(&by_order) {
                 new[c as usize] = o;
             }
-            let (now, then) = (
-                imbalance(&current, nanos, self.ranks),
-                imbalance(&new, nanos, self.ranks),
-            );
+            let then = imbalance(&new, nanos, self.ranks);
             // A window of imbalance alone may be another process taking a core for a while:
             // only an imbalance measured at two decisions in a row re-cuts.
             let over = now > self.params.threshold;
@@ -257,7 +255,6 @@ impl Owners {
             new
         };
         {
-            let now = imbalance(&current, nanos, self.ranks);
             let mut s = self.stats.lock().unwrap_or_else(|e| e.into_inner());
             s.decisions += 1;
             s.last_imbalance = now;
@@ -342,12 +339,18 @@ pub fn imbalance(owner: &[u32], nanos: &[u64], ranks: usize) -> f64 {
     for (&o, &n) in owner.iter().zip(nanos) {
         t[o as usize] += u128::from(n);
     }
-    let total: u128 = t.iter().sum();
+    max_over_mean(&t)
+}
+
+/// The largest of the ranks' `work` over their mean, minus 1 (0 when there is none): the
+/// imbalance of a partition ([`super::Decomposition::imbalance`]) and of measured times.
+pub(crate) fn max_over_mean(work: &[u128]) -> f64 {
+    let total: u128 = work.iter().sum();
     if total == 0 {
         return 0.0;
     }
-    let max = *t.iter().max().unwrap_or(&0) as f64;
-    max * ranks as f64 / total as f64 - 1.0
+    let max = *work.iter().max().unwrap_or(&0) as f64;
+    max * work.len() as f64 / total as f64 - 1.0
 }
 
 /// The chunks of `level` along the Morton curve of their facets' mean centroids (ties by

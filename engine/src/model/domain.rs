@@ -384,18 +384,40 @@ impl Domain {
             return;
         }
         let moves = o.pending_moves();
+        let got = self.send_facet_state(x.as_ref(), &moves);
         let rank = o.rank();
-        let spans = self.chunk_history_spans();
-        let got = x.send_chunks(&self.history, &spans, &moves);
-        write_received(&mut self.history, &spans, &moves, rank, &got);
-        let spans = self.chunk_spans(|_, a, b| 3 * a..3 * b);
+        write_received(
+            &mut self.history,
+            &got.history_spans,
+            &moves,
+            rank,
+            &got.history,
+        );
         let sigma = self.sigma.as_flattened_mut();
-        let got = x.send_chunks(sigma, &spans, &moves);
-        write_received(sigma, &spans, &moves, rank, &got);
+        write_received(sigma, &got.sigma_spans, &moves, rank, &got.sigma);
         x.commit_moves();
         let share = self.rank_share(x);
         if let Some(s) = self.share.get_mut() {
             *s = share;
+        }
+    }
+
+    /// The facet state (material history, tractions) of the chunks `moves` name, sent from
+    /// each move's `from` rank to its `to` rank (two collectives,
+    /// [`crate::dist::ChunkExchange::send_chunks`]): what this rank received, with the spans
+    /// of every chunk's values in the two arrays.
+    fn send_facet_state(
+        &self,
+        x: &dyn crate::dist::ChunkExchange,
+        moves: &[crate::dist::ChunkMove],
+    ) -> ReceivedState {
+        let history_spans = self.chunk_history_spans();
+        let sigma_spans = self.chunk_sigma_spans();
+        ReceivedState {
+            history: x.send_chunks(&self.history, &history_spans, moves),
+            sigma: x.send_chunks(self.sigma.as_flattened(), &sigma_spans, moves),
+            history_spans,
+            sigma_spans,
         }
     }
 
@@ -436,6 +458,12 @@ impl Domain {
         })
     }
 
+    /// Per chunk (chunk order): its facets' values in [`Domain::sigma`] seen as a flat array
+    /// (3 per facet).
+    fn chunk_sigma_spans(&self) -> Vec<Range<usize>> {
+        self.chunk_spans(|_, a, b| 3 * a..3 * b)
+    }
+
     /// Per chunk (chunk order): `span(range, first facet, end facet)`.
     fn chunk_spans(
         &self,
@@ -462,8 +490,7 @@ impl Domain {
         let mut sigma: Vec<f64> = self.sigma.iter().flatten().copied().collect();
         if let Some(x) = self.exchange() {
             x.gather_chunks(&mut history, &self.chunk_history_spans());
-            let spans = self.chunk_spans(|_, a, b| 3 * a..3 * b);
-            x.gather_chunks(&mut sigma, &spans);
+            x.gather_chunks(&mut sigma, &self.chunk_sigma_spans());
         }
         (history, sigma)
     }
@@ -633,21 +660,19 @@ impl Domain {
         // Per chunk: where its state is, if another rank sent it (history, tractions).
         let n_chunks = self.assembly.n_chunks();
         let mut sent: Vec<Option<(usize, usize)>> = vec![None; n_chunks];
-        let (mut got_h, mut got_s) = (Vec::new(), Vec::new());
+        let mut got = None;
         if let (Some(x), Some(o)) = (x, owners) {
             let moves = o.piece_moves();
             if !moves.is_empty() {
-                let hspans = self.chunk_history_spans();
-                let sspans = self.chunk_spans(|_, a, b| 3 * a..3 * b);
-                got_h = x.send_chunks(&self.history, &hspans, &moves);
-                got_s = x.send_chunks(self.sigma.as_flattened(), &sspans, &moves);
+                let g = self.send_facet_state(x, &moves);
                 let (mut ah, mut as_) = (0, 0);
                 for m in moves.iter().filter(|m| m.to == o.rank()) {
                     let c = m.chunk as usize;
                     sent[c] = Some((ah, as_));
-                    ah += hspans[c].len();
-                    as_ += sspans[c].len();
+                    ah += g.history_spans[c].len();
+                    as_ += g.sigma_spans[c].len();
                 }
+                got = Some(g);
             }
         }
         let writes = |c: usize| match (x, owners) {
@@ -671,11 +696,12 @@ impl Domain {
                     let a = r.start + c * chunk;
                     let b = a + o.len();
                     let ha = r.history_offset + h * (a - r.start);
-                    let (hist, sig) = match sent[cc] {
-                        Some((ph, ps)) => {
-                            (&got_h[ph..ph + h * (b - a)], &got_s[ps..ps + 3 * (b - a)])
-                        }
-                        None => (
+                    let (hist, sig) = match (sent[cc], &got) {
+                        (Some((ph, ps)), Some(g)) => (
+                            &g.history[ph..ph + h * (b - a)],
+                            &g.sigma[ps..ps + 3 * (b - a)],
+                        ),
+                        _ => (
                             &self.history[ha..ha + h * (b - a)],
                             self.sigma[a..b].as_flattened(),
                         ),
@@ -733,6 +759,18 @@ impl Domain {
             + self.initial_velocity.capacity() * size_of::<(usize, f64)>();
         (facet_bytes, particle_bytes)
     }
+}
+
+/// The facet state another rank sent this one ([`Domain::send_facet_state`]).
+struct ReceivedState {
+    /// History values received, move after move (the moves whose `to` is this rank).
+    history: Vec<f64>,
+    /// Traction values received (3 per facet), move after move.
+    sigma: Vec<f64>,
+    /// Per chunk: its span in [`Domain::history`].
+    history_spans: Vec<Range<usize>>,
+    /// Per chunk: its span in [`Domain::sigma`] seen flat.
+    sigma_spans: Vec<Range<usize>>,
 }
 
 /// Write the values this rank received for the `moves` whose target it is (`got`, move after
