@@ -223,7 +223,7 @@ fn load(
 /// Partition the loaded scene (every rank alike) and set the exchanges: a collective (each
 /// exchange duplicates the world communicator).
 fn distribute(
-    prep: crate::Prepared,
+    mut prep: crate::Prepared,
     rebalance_every: u64,
     signal: &'static AtomicI32,
     world: &SimpleCommunicator,
@@ -300,6 +300,8 @@ fn distribute(
             );
         }
     }
+    // Each rank keeps the facets of its own chunks (and of its snapshot pieces) only.
+    prep.stepper.each_domain_mut(&mut |d| d.keep_own_chunks());
     Ready {
         prep,
         exchanges,

@@ -563,6 +563,9 @@ fn rank_of(
             assert!(p.domain.set_exchange(Arc::new(x)).is_ok());
         }
     }
+    // As a distributed run does: each rank keeps its own chunks' facets only.
+    let mut prep = prep;
+    prep.stepper.each_domain_mut(&mut |d| d.keep_own_chunks());
     let mine = d
         .chunk_owner
         .iter()
@@ -605,6 +608,9 @@ struct PartOutcome {
     eps_v: Vec<f64>,
     needed: Option<Vec<u32>>,
     read: Vec<u32>,
+    /// Per chunk: whether the domain stores its facets, and whether the rank owns it now.
+    stored: Vec<bool>,
+    owned: Vec<bool>,
 }
 
 /// Advance `prep` by `steps` macro steps (the stored energy computed with the forces on every
@@ -633,12 +639,12 @@ fn advance(
         .map(|(k, p)| {
             let d = p.domain;
             // The tets the facets of this rank's chunks read (all of them on one process).
-            let mut read: Vec<u32> = LevelView::of(d, 1)
+            let mut read: Vec<u32> = d
                 .chunk_facets()
                 .iter()
                 .enumerate()
                 .filter(|(c, _)| mine.is_none_or(|m| m[k][*c]))
-                .flat_map(|(_, r)| d.facets.tet[r.clone()].iter().copied())
+                .flat_map(|(_, r)| d.facet_tets()[r.clone()].iter().copied())
                 .filter(|&t| t != NO_TET)
                 .collect();
             read.sort_unstable();
@@ -665,6 +671,10 @@ fn advance(
                 eps_v: d.volumetric_strains().to_vec(),
                 needed: d.needed_tets().map(<[u32]>::to_vec),
                 read,
+                stored: d.stored_chunks(),
+                owned: (0..d.assembly.n_chunks())
+                    .map(|c| d.exchange().is_none_or(|x| x.owns(c)))
+                    .collect(),
             }
         })
         .collect();
@@ -732,12 +742,24 @@ fn ranks_compute_the_volumetric_strains_of_their_tets_only_with_the_one_process_
                         "{what}: u and v are the one-process bits"
                     );
                     assert_eq!(p.energy, r.energy, "{what}: stored energy");
+                    // It holds the facets of its own chunks only.
+                    assert_eq!(
+                        p.stored, p.owned,
+                        "{what}: the chunks whose facets it stores"
+                    );
                 }
             }
             assert!(
                 skipped > 0,
                 "{name}, {ranks} ranks: the tets a rank does not need are skipped"
             );
+            // Every chunk's facets are stored on one rank exactly.
+            for (k, r) in reference.parts.iter().enumerate() {
+                for c in 0..r.stored.len() {
+                    let on = outcomes.iter().filter(|o| o.parts[k].stored[c]).count();
+                    assert_eq!(on, 1, "{name}, {ranks} ranks, part {k}: chunk {c} stored");
+                }
+            }
             // Every tet is needed by some rank.
             for (k, r) in reference.parts.iter().enumerate() {
                 let mut all: Vec<u32> = outcomes
@@ -796,6 +818,10 @@ fn chunks_moved_between_ranks_between_steps_keep_the_one_process_bits() {
                     let what = format!("{name}, rank {rank} of {ranks}, part {k}");
                     // 30 steps, a rotation every 4: 7 times every chunk.
                     assert_eq!(moved[k], 7 * piece[k].len() as u64, "{what}: chunks moved");
+                    // The rank holds the facets of the chunks it owns now and of its piece.
+                    for (c, &s) in p.stored.iter().enumerate() {
+                        assert_eq!(s, p.owned[c] || piece[k][c], "{what}: chunk {c} stored");
+                    }
                     assert!(p.u == r.u && p.v == r.v, "{what}: u and v");
                     assert_eq!(p.energy, r.energy, "{what}: stored energy");
                     let chunks = piece_facets(text, k, &piece[k]);
@@ -822,7 +848,7 @@ fn piece_facets(text: &str, k: usize, piece: &[bool]) -> Vec<bool> {
     let prep = common::prepared(text);
     let parts = prep.stepper.parts();
     let view = LevelView::of(parts[k].domain, 1);
-    let mut out = vec![false; parts[k].domain.facets.len()];
+    let mut out = vec![false; parts[k].domain.n_facets()];
     for (c, r) in view.chunk_facets().into_iter().enumerate() {
         if piece[c] {
             out[r].fill(true);

@@ -408,6 +408,7 @@ pub fn save_domain(w: &mut Writer, d: &Domain) {
         w.f64s(&sigma);
         w.f64s(&d.volumetric_strain_state());
     } else {
+        // A domain without an exchange stores every chunk: its arrays are the whole domain's.
         w.f64s(&d.history);
         w.f64s(d.sigma.as_flattened());
         w.f64s(&d.eps_v);
@@ -416,12 +417,13 @@ pub fn save_domain(w: &mut Writer, d: &Domain) {
 
 /// Restore what [`save_domain`] wrote into `d` (built from the same model and plan).
 pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), CheckpointError> {
-    r.f64s_into("facet history", &mut d.history)?;
-    let mut sigma = vec![0.0; 3 * d.sigma.len()];
+    // The whole domain's values (a rank that keeps only its chunks' facets keeps theirs).
+    let (nh, nf) = d.facet_state_len();
+    let mut history = vec![0.0; nh];
+    r.f64s_into("facet history", &mut history)?;
+    let mut sigma = vec![0.0; 3 * nf];
     r.f64s_into("facet tractions", &mut sigma)?;
-    for (s, c) in d.sigma.iter_mut().zip(sigma.chunks_exact(3)) {
-        *s = [c[0], c[1], c[2]];
-    }
+    d.set_facet_state(&history, &sigma);
     r.f64s_into("tet volumetric strains", &mut d.eps_v)?;
     Ok(())
 }

@@ -222,7 +222,7 @@ pub fn step(domain: &mut Domain, s: &mut State, t: f64, damping: f64) {
 /// from outside every pool the same tree runs on the calling thread (the same bits), instead
 /// of injecting a job into the pool per pass.
 fn parallel(domain: &Domain) -> bool {
-    domain.facets.len() >= PARALLEL_MIN_FACETS_PASSES && rayon::current_thread_index().is_some()
+    domain.n_facets() >= PARALLEL_MIN_FACETS_PASSES && rayon::current_thread_index().is_some()
 }
 
 /// Fewest facets of a domain whose per-DOF passes run on the pool (about 3000 DOFs of an LDPM

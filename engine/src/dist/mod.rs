@@ -138,8 +138,14 @@ impl<'a> LevelView<'a> {
         self.x0[self.facets.i[k] as usize] + self.facets.ri[k]
     }
 
-    /// The view of `domain` evaluated `evaluations` times per coarse step.
+    /// The view of `domain` evaluated `evaluations` times per coarse step: of a domain that
+    /// stores every chunk (before a distributed run's [`Domain::keep_own_chunks`]).
     pub fn of(domain: &'a Domain, evaluations: u32) -> Self {
+        assert_eq!(
+            domain.n_stored_facets(),
+            domain.n_facets(),
+            "a level view of a domain that stores every chunk"
+        );
         LevelView {
             facets: &domain.facets,
             global: &domain.global,

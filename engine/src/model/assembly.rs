@@ -5,7 +5,6 @@ use super::facets::{FacetSet, MaterialRange};
 use crate::material::{Chunk, MaterialKernel};
 use crate::morton::{morton_key, MORTON_MAX};
 use glam::DVec3;
-use rayon::iter::Either;
 use rayon::prelude::*;
 
 /// Most facets per assembly chunk.
@@ -289,16 +288,40 @@ pub(crate) struct ForceInput<'a> {
     pub(crate) owner: Option<&'a dyn crate::dist::ChunkExchange>,
 }
 
+/// Marks a chunk whose facets a domain does not store (a rank of a distributed run keeps
+/// only its own: [`crate::model::Domain::keep_own_chunks`]).
+pub(crate) const NOT_STORED: usize = usize::MAX;
+
+/// What one chunk evaluation of [`Assembly::range_forces`] writes: the chunk (in its range),
+/// its first facet in the stored arrays, and its slices of the outputs and scratch.
+struct ChunkWork<'a> {
+    c: usize,
+    first: usize,
+    sigma: &'a mut [[f64; 3]],
+    history: &'a mut [f64],
+    volumetric: &'a mut [f64],
+    slot_u: &'a mut [f64],
+    slot_f: &'a mut [f64],
+    energy: &'a mut f64,
+}
+
 impl Assembly {
     /// Steps 1 and 2 of a force evaluation for the domain's material range `index` (`range`,
-    /// law `mat`): every chunk gathers its slots' DOFs and runs the fused kernel, which writes
-    /// the range's `sigma` and `history`, A ℓ t_V into `volumetric` (one per facet of the
-    /// range, for a law with a volumetric stress; else empty) and the chunk's slot forces.
+    /// law `mat`, in domain facet numbers): every chunk this process evaluates gathers its
+    /// slots' DOFs and runs the fused kernel, which writes the chunk's `sigma` and `history`,
+    /// A ℓ t_V into `volumetric` (one per facet of the range, domain order, for a law with a
+    /// volumetric stress; else empty) and the chunk's slot forces.
+    ///
+    /// `at` holds, per chunk of the range, the position of its first facet in the stored
+    /// arrays (`input.facets`, the slot numbers; [`NOT_STORED`] for a chunk not stored here);
+    /// `sigma` and `history` are the range's stored facets' values, the stored chunks one
+    /// after the other in chunk order (on one process: the whole range).
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn range_forces(
         &mut self,
         index: usize,
         range: &MaterialRange,
+        at: &[usize],
         mat: &dyn MaterialKernel,
         input: &ForceInput<'_>,
         sigma: &mut [[f64; 3]],
@@ -321,104 +344,97 @@ impl Assembly {
         let h = mat.history_len();
         let stride = rc.pad * ndof;
         let span = rc.slot_base * ndof..(rc.slot_base + rc.chunks * rc.pad) * ndof;
-        let su = &mut slot_u[span.clone()];
-        let sf = &mut slot_f[span];
         // One stored-energy partial per chunk, written when `want_energy`.
         assert_eq!(energy.len(), rc.chunks, "one energy partial per chunk");
+        assert_eq!(at.len(), rc.chunks, "one position per chunk");
+        let used = !volumetric.is_empty();
+        assert!(
+            !used || volumetric.len() == range.end - range.start,
+            "one A l t_V per facet"
+        );
+        // Cut the outputs into the chunks' slices, in chunk order: the stored chunks' values
+        // are consecutive in `sigma` and `history`, every chunk's in the scratch buffers.
+        let mut work = Vec::with_capacity(rc.chunks);
+        let (mut sigma, mut history, mut volumetric) = (sigma, history, volumetric);
+        let mut su = &mut slot_u[span.clone()];
+        let mut sf = &mut slot_f[span];
+        let mut next = at.iter().copied().find(|&a| a != NOT_STORED);
+        for (c, e) in energy.iter_mut().enumerate() {
+            let len = chunk.min(range.end - range.start - c * chunk);
+            let (su_c, rest) = std::mem::take(&mut su).split_at_mut(stride);
+            su = rest;
+            let (sf_c, rest) = std::mem::take(&mut sf).split_at_mut(stride);
+            sf = rest;
+            let tv_c = if used {
+                let (tv_c, rest) = std::mem::take(&mut volumetric).split_at_mut(len);
+                volumetric = rest;
+                tv_c
+            } else {
+                &mut []
+            };
+            if at[c] == NOT_STORED {
+                continue;
+            }
+            debug_assert_eq!(Some(at[c]), next, "stored chunks are consecutive");
+            next = Some(at[c] + len);
+            let (s_c, rest) = std::mem::take(&mut sigma).split_at_mut(len);
+            sigma = rest;
+            let (h_c, rest) = std::mem::take(&mut history).split_at_mut(len * h);
+            history = rest;
+            if input.owner.is_some_and(|x| !x.owns(rc.first_chunk + c)) {
+                continue;
+            }
+            work.push(ChunkWork {
+                c,
+                first: at[c],
+                sigma: s_c,
+                history: h_c,
+                volumetric: tv_c,
+                slot_u: su_c,
+                slot_f: sf_c,
+                energy: e,
+            });
+        }
         // A distributed run that rebalances times every chunk it evaluates.
         let timer = input.owner.and_then(|x| x.owners()).filter(|o| o.timing());
-        let run = |c: usize,
-                   s: &mut [[f64; 3]],
-                   hh: &mut [f64],
-                   tv: &mut [f64],
-                   su: &mut [f64],
-                   sf: &mut [f64],
-                   e: &mut f64| {
-            if input.owner.is_some_and(|x| !x.owns(rc.first_chunk + c)) {
-                return;
-            }
+        let run = |w: ChunkWork<'_>| {
             let clock = timer.map(|_| std::time::Instant::now());
-            let a = range.start + c * chunk;
-            let b = a + s.len();
+            let (c, a) = (w.c, w.first);
+            let b = a + w.sigma.len();
             let used = chunk_slots[rc.first_chunk + c] as usize;
             let at = rc.slot_base + c * rc.pad;
-            let su = &mut su[..used * ndof];
-            let sf = &mut sf[..used * ndof];
+            let su = &mut w.slot_u[..used * ndof];
+            let sf = &mut w.slot_f[..used * ndof];
             let sp = &slot_particle[at..at + used];
             if ndof == 6 {
                 gather_slots::<6>(su, sf, sp, u);
             } else {
                 gather_slots::<3>(su, sf, sp, u);
             }
-            let work = Chunk {
+            let chunk = Chunk {
                 facets: input.facets.slice(a, b),
                 slots: &slots[a..b],
                 u: su,
                 eps_v: input.eps_v,
                 dt: input.dt,
             };
-            mat.update_chunk(&work, ndof, hh, s, tv, sf, want_energy.then_some(e));
+            mat.update_chunk(
+                &chunk,
+                ndof,
+                w.history,
+                w.sigma,
+                w.volumetric,
+                sf,
+                want_energy.then_some(w.energy),
+            );
             if let (Some(o), Some(t)) = (timer, clock) {
                 o.add_time(rc.first_chunk + c, t.elapsed().as_nanos() as u64);
             }
         };
-        // One slice of `volumetric` per chunk, or an empty one per chunk when it is empty.
-        fn none<'a>(_: usize) -> &'a mut [f64] {
-            &mut []
-        }
-        let used = !volumetric.is_empty();
-        assert!(
-            !used || volumetric.len() == sigma.len(),
-            "one A l t_V per facet"
-        );
         if input.parallel {
-            let tvs = if used {
-                Either::Left(volumetric.par_chunks_mut(chunk))
-            } else {
-                Either::Right((0..rc.chunks).into_par_iter().map(none))
-            };
-            if h == 0 {
-                sigma
-                    .par_chunks_mut(chunk)
-                    .zip(tvs)
-                    .zip(su.par_chunks_mut(stride).zip(sf.par_chunks_mut(stride)))
-                    .zip(energy.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(c, (((s, tv), (su, sf)), e))| run(c, s, &mut [], tv, su, sf, e));
-            } else {
-                sigma
-                    .par_chunks_mut(chunk)
-                    .zip(history.par_chunks_mut(chunk * h))
-                    .zip(tvs)
-                    .zip(su.par_chunks_mut(stride).zip(sf.par_chunks_mut(stride)))
-                    .zip(energy.par_iter_mut())
-                    .enumerate()
-                    .for_each(|(c, ((((s, hh), tv), (su, sf)), e))| run(c, s, hh, tv, su, sf, e));
-            }
+            work.into_par_iter().for_each(run);
         } else {
-            let tvs = if used {
-                Either::Left(volumetric.chunks_mut(chunk))
-            } else {
-                Either::Right((0..rc.chunks).map(none))
-            };
-            if h == 0 {
-                sigma
-                    .chunks_mut(chunk)
-                    .zip(tvs)
-                    .zip(su.chunks_mut(stride).zip(sf.chunks_mut(stride)))
-                    .zip(energy.iter_mut())
-                    .enumerate()
-                    .for_each(|(c, (((s, tv), (su, sf)), e))| run(c, s, &mut [], tv, su, sf, e));
-            } else {
-                sigma
-                    .chunks_mut(chunk)
-                    .zip(history.chunks_mut(chunk * h))
-                    .zip(tvs)
-                    .zip(su.chunks_mut(stride).zip(sf.chunks_mut(stride)))
-                    .zip(energy.iter_mut())
-                    .enumerate()
-                    .for_each(|(c, ((((s, hh), tv), (su, sf)), e))| run(c, s, hh, tv, su, sf, e));
-            }
+            work.into_iter().for_each(run);
         }
     }
 

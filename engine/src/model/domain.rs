@@ -2,9 +2,9 @@
 //! it holds what an integrator advances and evaluates the internal forces, the stored energy
 //! and the facet output fields.
 
-use super::assembly::{Assembly, ForceInput, MortonCube, PARALLEL_MIN_FACETS};
+use super::assembly::{Assembly, ForceInput, MortonCube, NOT_STORED, PARALLEL_MIN_FACETS};
 use super::boundary::{FrictionDof, LoadedDof, PrescribedDof, Ramp};
-use super::facets::{FacetSet, MaterialRange};
+use super::facets::{FacetSet, MaterialRange, ROW_VALUES};
 use super::Model;
 use crate::material::{FacetFields, MaterialKernel};
 use crate::mesh::NO_TET;
@@ -34,10 +34,16 @@ pub struct Domain {
     pub mass: Vec<f64>,
     /// 1 / `mass` of every DOF, for the integrators' per-DOF loops.
     pub(crate) inv_mass: Vec<f64>,
-    /// Facets with local particle ids, sorted by material.
+    /// The stored facets, with local particle ids, sorted by material: every facet of the
+    /// domain in domain order, except on a rank of a distributed run that keeps only the
+    /// facets of its own chunks ([`Domain::keep_own_chunks`]; then the stored chunks one after
+    /// the other in chunk order). `sigma`, `history` and the assembly's slot numbers follow
+    /// the same order.
     pub facets: FacetSet,
-    /// Material ranges over `facets`.
+    /// Material ranges of the domain's facets (domain order; [`Domain::n_facets`] in all).
     pub ranges: Vec<MaterialRange>,
+    /// Where each chunk's facets are stored.
+    store: Store,
     /// Materials, shared with the model.
     pub materials: Vec<Arc<dyn MaterialKernel>>,
     /// Material history of the facets that need it (others carry none).
@@ -83,6 +89,62 @@ pub struct Domain {
     /// A distributed run's exchange of chunk results and this rank's share of the tets
     /// ([`Domain::set_exchange`]).
     share: std::sync::OnceLock<RankShare>,
+}
+
+/// Where a domain's chunks are in its stored facet arrays ([`Domain::facets`], `sigma`,
+/// `history`, the assembly's slot numbers).
+#[derive(Clone, Debug, Default)]
+struct Store {
+    /// Per chunk: the position of its first facet in the stored arrays, [`NOT_STORED`] for a
+    /// chunk whose facets this domain does not hold.
+    at: Vec<usize>,
+    /// Per material range: `start..end` and `history_offset` of its stored chunks in the
+    /// stored arrays (the range itself while every chunk is stored).
+    local: Vec<MaterialRange>,
+    /// Facets of the domain, stored or not.
+    n_facets: usize,
+    /// Per facet of the domain (domain order), once it stores only some chunks: its model
+    /// facet and its tet (empty while every chunk is stored: `facets` has them).
+    model_id: Vec<u32>,
+    /// See `model_id`.
+    tet: Vec<u32>,
+    /// Whether some chunks are not stored (`model_id`, `tet` then hold every facet's).
+    partial: bool,
+}
+
+impl Store {
+    /// Every chunk of `assembly` (cut along `ranges`) stored in place.
+    fn whole(assembly: &Assembly, ranges: &[MaterialRange], n_facets: usize) -> Store {
+        let mut at = Vec::with_capacity(assembly.n_chunks());
+        for (r, rc) in ranges.iter().zip(&assembly.ranges) {
+            at.extend((0..rc.chunks).map(|c| r.start + c * assembly.chunk));
+        }
+        Store {
+            at,
+            local: ranges.to_vec(),
+            n_facets,
+            model_id: Vec::new(),
+            tet: Vec::new(),
+            partial: false,
+        }
+    }
+}
+
+/// One chunk of a domain: its material range, its facets in domain order, and where they
+/// are stored ([`Domain::chunks`]).
+#[derive(Clone, Debug)]
+struct ChunkPlace {
+    /// Its material range (index into the domain's ranges).
+    range: usize,
+    /// Its facets, domain numbers.
+    facets: Range<usize>,
+    /// Its facets in the stored arrays, `None` when not stored.
+    stored: Option<Range<usize>>,
+    /// Its history values in the domain's history layout (that of a domain storing every
+    /// chunk: a checkpoint's).
+    history: Range<usize>,
+    /// Its history values in the stored history, when stored.
+    stored_history: Option<Range<usize>>,
 }
 
 /// What a domain of one rank of a distributed run keeps besides the full model: its exchange
@@ -136,6 +198,7 @@ impl Domain {
             .iter()
             .any(|r| model.materials[r.material].has_volumetric_stress());
         let n_sums = if volumetric_forces { ntets } else { 0 };
+        let store = Store::whole(&assembly, &ranges, nf);
         Domain {
             ndof,
             x0: numbering
@@ -147,6 +210,7 @@ impl Domain {
             inv_mass,
             facets,
             ranges,
+            store,
             materials: model.materials.clone(),
             history,
             tets: tets.tets,
@@ -199,7 +263,7 @@ impl Domain {
         let owners = x.owners();
         for (c, r) in chunks.iter().enumerate() {
             let mine = x.owns(c) || owners.is_some_and(|o| o.in_piece(c));
-            for &t in &self.facets.tet[r.clone()] {
+            for &t in &self.facet_tets()[r.clone()] {
                 if t == NO_TET || t as usize >= nt {
                     continue;
                 }
@@ -303,7 +367,7 @@ impl Domain {
         assert_eq!(u.len(), self.n_dofs());
         assert_eq!(f_int.len(), self.n_dofs());
         let t0 = std::time::Instant::now();
-        let parallel = self.facets.len() >= PARALLEL_MIN_FACETS;
+        let parallel = self.n_facets() >= PARALLEL_MIN_FACETS;
         if parallel && rayon::current_thread_index().is_none() {
             // Called from outside the pool: hand the whole evaluation to one worker, so the
             // parallel loops inside run on the workers' own queues (one cross-thread job per
@@ -334,21 +398,23 @@ impl Domain {
             .energy_scratch
             .get_mut()
             .unwrap_or_else(|e| e.into_inner());
-        for (index, r) in self.ranges.iter().enumerate() {
+        for (index, (r, l)) in self.ranges.iter().zip(&self.store.local).enumerate() {
             let mat = &*self.materials[r.material];
             let h = mat.history_len();
-            let sigma = &mut self.sigma[r.start..r.end];
+            let sigma = &mut self.sigma[l.start..l.end];
             let history =
-                &mut self.history[r.history_offset..r.history_offset + h * (r.end - r.start)];
+                &mut self.history[l.history_offset..l.history_offset + h * (l.end - l.start)];
             let rc = self.assembly.ranges[index];
-            let energy = &mut partial[rc.first_chunk..rc.first_chunk + rc.chunks];
+            let chunks = rc.first_chunk..rc.first_chunk + rc.chunks;
+            let energy = &mut partial[chunks.clone()];
             let tv: &mut [f64] = if mat.has_volumetric_stress() && !self.facet_tv.is_empty() {
                 &mut self.facet_tv[r.start..r.end]
             } else {
                 &mut []
             };
+            let at = &self.store.at[chunks];
             self.assembly
-                .range_forces(index, r, mat, &input, sigma, history, tv, energy, want);
+                .range_forces(index, r, at, mat, &input, sigma, history, tv, energy, want);
         }
         self.energy_fresh = want;
         if let Some(s) = self.share.get() {
@@ -384,41 +450,244 @@ impl Domain {
             return;
         }
         let moves = o.pending_moves();
-        let got = self.send_facet_state(x.as_ref(), &moves);
         let rank = o.rank();
-        write_received(
-            &mut self.history,
-            &got.history_spans,
-            &moves,
-            rank,
-            &got.history,
-        );
-        let sigma = self.sigma.as_flattened_mut();
-        write_received(sigma, &got.sigma_spans, &moves, rank, &got.sigma);
+        let partial = self.store.partial;
+        // A rank that keeps only its chunks' facets receives a moved chunk's facets too.
+        let got = self.send_facet_state(x.as_ref(), &moves, partial);
         x.commit_moves();
+        if partial {
+            self.rebuild_store(&|c| keeps(x.as_ref(), c), Some((&moves, rank, &got)));
+        } else {
+            write_received(
+                &mut self.history,
+                &got.history_spans,
+                &moves,
+                rank,
+                &got.history,
+            );
+            let sigma = self.sigma.as_flattened_mut();
+            write_received(sigma, &got.sigma_spans, &moves, rank, &got.sigma);
+        }
         let share = self.rank_share(x);
         if let Some(s) = self.share.get_mut() {
             *s = share;
         }
     }
 
-    /// The facet state (material history, tractions) of the chunks `moves` name, sent from
-    /// each move's `from` rank to its `to` rank (two collectives,
+    /// The facet state (material history, tractions) of the chunks `moves` name, and with
+    /// `with_rows` their facets ([`ROW_LEN`] values each), sent from each move's `from` rank
+    /// to its `to` rank (two or three collectives,
     /// [`crate::dist::ChunkExchange::send_chunks`]): what this rank received, with the spans
-    /// of every chunk's values in the two arrays.
+    /// of every chunk's values in the stored history and tractions (a chunk not stored here:
+    /// a span of its length at 0, of which only the length is read).
     fn send_facet_state(
         &self,
         x: &dyn crate::dist::ChunkExchange,
         moves: &[crate::dist::ChunkMove],
+        with_rows: bool,
     ) -> ReceivedState {
-        let history_spans = self.chunk_history_spans();
-        let sigma_spans = self.chunk_sigma_spans();
+        let places = self.chunks();
+        let (history_spans, sigma_spans): (Vec<_>, Vec<_>) = places
+            .iter()
+            .map(|p| match (&p.stored, &p.stored_history) {
+                (Some(f), Some(h)) => (h.clone(), 3 * f.start..3 * f.end),
+                _ => (0..p.history.len(), 0..3 * p.facets.len()),
+            })
+            .unzip();
+        let rows = if with_rows {
+            // The facets of the chunks this rank gives away, in `moves` order.
+            let me = x.owners().map(|o| o.rank());
+            let mut data = Vec::new();
+            let mut spans: Vec<Range<usize>> =
+                places.iter().map(|p| 0..ROW_LEN * p.facets.len()).collect();
+            for m in moves.iter().filter(|m| Some(m.from) == me) {
+                let c = m.chunk as usize;
+                let f = places[c]
+                    .stored
+                    .clone()
+                    .expect("a rank gives away a chunk it stores");
+                let start = data.len();
+                for k in f {
+                    self.facets.encode_rows(k..k + 1, &mut data);
+                    let [si, sj] = self.assembly.slots[k];
+                    data.extend_from_slice(&[f64::from(si), f64::from(sj)]);
+                }
+                spans[c] = start..data.len();
+            }
+            x.send_chunks(&data, &spans, moves)
+        } else {
+            Vec::new()
+        };
         ReceivedState {
             history: x.send_chunks(&self.history, &history_spans, moves),
             sigma: x.send_chunks(self.sigma.as_flattened(), &sigma_spans, moves),
+            rows,
             history_spans,
             sigma_spans,
         }
+    }
+
+    /// Keep only the facets of the chunks `keep` names (and their history, tractions and
+    /// slot numbers), in chunk order: each from this domain's stored arrays, or, for a chunk
+    /// that a move of `got` (moves, this rank, what it received) brought here, its state (and
+    /// its facets if this domain did not store them) from what was received.
+    fn rebuild_store(
+        &mut self,
+        keep: &dyn Fn(usize) -> bool,
+        got: Option<(&[crate::dist::ChunkMove], u32, &ReceivedState)>,
+    ) {
+        let places = self.chunks();
+        // Per chunk that came here: where its values start in what was received.
+        let mut arrived: Vec<Option<[usize; 3]>> = vec![None; places.len()];
+        if let Some((moves, rank, _)) = got {
+            let mut pos = [0usize; 3];
+            for m in moves.iter().filter(|m| m.to == rank) {
+                let p = &places[m.chunk as usize];
+                arrived[m.chunk as usize] = Some(pos);
+                pos[0] += p.history.len();
+                pos[1] += 3 * p.facets.len();
+                pos[2] += ROW_LEN * p.facets.len();
+            }
+        }
+        let n: usize = places
+            .iter()
+            .enumerate()
+            .filter(|(c, _)| keep(*c))
+            .map(|(_, p)| p.facets.len())
+            .sum();
+        let mut facets = FacetSet::with_capacity(n);
+        let mut slots = Vec::with_capacity(n);
+        let mut sigma: Vec<[f64; 3]> = Vec::with_capacity(n);
+        let mut history = Vec::new();
+        let mut at = vec![NOT_STORED; places.len()];
+        let mut local = self.ranges.clone();
+        for (c, p) in places.iter().enumerate() {
+            let l = &mut local[p.range];
+            if p.facets.start == self.ranges[p.range].start {
+                l.start = facets.len();
+                l.history_offset = history.len();
+            }
+            if keep(c) {
+                at[c] = facets.len();
+                let nf = p.facets.len();
+                let received = arrived[c].zip(got.map(|g| g.2));
+                match (&p.stored, received) {
+                    (Some(f), _) => {
+                        facets.extend_rows(&self.facets, f.clone());
+                        slots.extend_from_slice(&self.assembly.slots[f.clone()]);
+                    }
+                    (None, Some(([_, _, r], g))) => {
+                        let rows = &g.rows[r..r + ROW_LEN * nf];
+                        for row in rows.chunks_exact(ROW_LEN) {
+                            facets.push_encoded(&row[..ROW_VALUES]);
+                            slots.push([row[ROW_VALUES] as u16, row[ROW_VALUES + 1] as u16]);
+                        }
+                    }
+                    (None, None) => {
+                        panic!("chunk {c} is kept here but neither stored nor received")
+                    }
+                }
+                match (received, &p.stored_history) {
+                    (Some(([h, s, _], g)), _) => {
+                        history.extend_from_slice(&g.history[h..h + p.history.len()]);
+                        sigma.extend(
+                            g.sigma[s..s + 3 * nf]
+                                .chunks_exact(3)
+                                .map(|v| [v[0], v[1], v[2]]),
+                        );
+                    }
+                    (None, Some(h)) => {
+                        let f = p.stored.clone().expect("stored");
+                        history.extend_from_slice(&self.history[h.clone()]);
+                        sigma.extend_from_slice(&self.sigma[f]);
+                    }
+                    (None, None) => unreachable!("a kept chunk has its facets"),
+                }
+            }
+            local[p.range].end = facets.len();
+        }
+        self.facets = facets;
+        self.assembly.slots = slots;
+        self.sigma = sigma;
+        self.history = history;
+        self.store.at = at;
+        self.store.local = local;
+    }
+
+    /// On a rank of a distributed run ([`Domain::set_exchange`]): drop the facets (geometry,
+    /// material history, tractions, slot numbers) of the chunks this rank neither evaluates
+    /// nor shows in its snapshot pieces, so that its memory for facets is its share of the
+    /// domain's. Their ids (model facet and tet, 8 bytes per facet) stay, and so do the
+    /// per-particle arrays. When the run rebalances, a chunk that moves here later brings its
+    /// facets along ([`Domain::between_macro_steps`]). The results are the same bits. Nothing
+    /// on a domain without an exchange.
+    pub fn keep_own_chunks(&mut self) {
+        let Some(x) = self.share.get().map(|s| s.exchange.clone()) else {
+            return;
+        };
+        if !self.store.partial {
+            self.store.model_id = self.facets.model_id.clone();
+            self.store.tet = self.facets.tet.clone();
+            self.store.partial = true;
+        }
+        self.rebuild_store(&|c| keeps(x.as_ref(), c), None);
+    }
+
+    /// Facets of the domain (stored or not: [`Domain::keep_own_chunks`]).
+    pub fn n_facets(&self) -> usize {
+        self.store.n_facets
+    }
+
+    /// Facets whose geometry and state this domain holds ([`Domain::facets`]).
+    pub fn n_stored_facets(&self) -> usize {
+        self.facets.len()
+    }
+
+    /// The model facet of every facet of the domain, domain order (stored or not).
+    pub fn facet_model_ids(&self) -> &[u32] {
+        if self.store.partial {
+            &self.store.model_id
+        } else {
+            &self.facets.model_id
+        }
+    }
+
+    /// The tet (local id, or [`NO_TET`]) of every facet of the domain, domain order (stored
+    /// or not).
+    pub fn facet_tets(&self) -> &[u32] {
+        if self.store.partial {
+            &self.store.tet
+        } else {
+            &self.facets.tet
+        }
+    }
+
+    /// Every chunk of the domain, in chunk order ([`ChunkPlace`]).
+    fn chunks(&self) -> Vec<ChunkPlace> {
+        let chunk = self.assembly.chunk;
+        let mut out = Vec::with_capacity(self.assembly.n_chunks());
+        let ranges = self.ranges.iter().zip(&self.store.local);
+        for (index, ((r, l), rc)) in ranges.zip(&self.assembly.ranges).enumerate() {
+            let h = self.materials[r.material].history_len();
+            for c in 0..rc.chunks {
+                let a = r.start + c * chunk;
+                let b = (a + chunk).min(r.end);
+                let at = self.store.at[rc.first_chunk + c];
+                let stored = (at != NOT_STORED).then(|| at..at + (b - a));
+                let ha = r.history_offset + h * (a - r.start);
+                out.push(ChunkPlace {
+                    range: index,
+                    stored_history: stored.as_ref().map(|f| {
+                        let la = l.history_offset + h * (f.start - l.start);
+                        la..la + h * (b - a)
+                    }),
+                    stored,
+                    facets: a..b,
+                    history: ha..ha + h * (b - a),
+                });
+            }
+        }
+        out
     }
 
     /// Whether a law of this domain has a volumetric stress
@@ -448,8 +717,20 @@ impl Domain {
         })
     }
 
-    /// Per chunk (chunk order): its facets' values in [`Domain::history`] (empty for a law
-    /// without history).
+    /// Per chunk (chunk order): its facets, domain numbers.
+    pub fn chunk_facets(&self) -> Vec<Range<usize>> {
+        self.chunk_spans(|_, a, b| a..b)
+    }
+
+    /// Per chunk (chunk order): whether this domain stores its facets (every chunk, but on a
+    /// rank that keeps only its own: [`Domain::keep_own_chunks`]).
+    pub fn stored_chunks(&self) -> Vec<bool> {
+        self.store.at.iter().map(|&a| a != NOT_STORED).collect()
+    }
+
+    /// Per chunk (chunk order): its facets' values in the history of the whole domain (that
+    /// of [`Domain::history`] while every chunk is stored, and of a checkpoint; empty for a
+    /// law without history).
     pub fn chunk_history_spans(&self) -> Vec<Range<usize>> {
         self.chunk_spans(|r, a, b| {
             let h = self.materials[r.material].history_len();
@@ -486,13 +767,58 @@ impl Domain {
     /// ([`crate::dist::ChunkExchange::gather_chunks`], a collective), so that the rank that
     /// writes the checkpoint (rank 0) has the single-process arrays.
     pub fn facet_state(&self) -> (Vec<f64>, Vec<f64>) {
-        let mut history = self.history.clone();
-        let mut sigma: Vec<f64> = self.sigma.iter().flatten().copied().collect();
+        let (mut history, mut sigma) = self.whole_facet_state();
         if let Some(x) = self.exchange() {
             x.gather_chunks(&mut history, &self.chunk_history_spans());
             x.gather_chunks(&mut sigma, &self.chunk_sigma_spans());
         }
         (history, sigma)
+    }
+
+    /// The history and tractions of the whole domain in its order, those of the chunks not
+    /// stored here zero.
+    fn whole_facet_state(&self) -> (Vec<f64>, Vec<f64>) {
+        if !self.store.partial {
+            return (self.history.clone(), self.sigma.as_flattened().to_vec());
+        }
+        let (nh, nf) = self.facet_state_len();
+        let (mut history, mut sigma) = (vec![0.0; nh], vec![0.0; 3 * nf]);
+        for p in self.chunks() {
+            if let (Some(f), Some(h)) = (p.stored, p.stored_history) {
+                history[p.history].copy_from_slice(&self.history[h]);
+                sigma[3 * p.facets.start..3 * p.facets.end]
+                    .copy_from_slice(self.sigma[f].as_flattened());
+            }
+        }
+        (history, sigma)
+    }
+
+    /// The lengths of the whole domain's history and tractions (facets) in a checkpoint
+    /// ([`Domain::facet_state`]).
+    pub(crate) fn facet_state_len(&self) -> (usize, usize) {
+        let nh = self
+            .ranges
+            .iter()
+            .map(|r| self.materials[r.material].history_len() * (r.end - r.start))
+            .sum();
+        (nh, self.n_facets())
+    }
+
+    /// Set the history and tractions (3 per facet) of the whole domain, in its order, as a
+    /// checkpoint holds them ([`Domain::facet_state`]): of the stored chunks only.
+    pub(crate) fn set_facet_state(&mut self, history: &[f64], sigma: &[f64]) {
+        assert_eq!((history.len(), sigma.len() / 3), self.facet_state_len());
+        for p in self.chunks() {
+            if let (Some(f), Some(h)) = (p.stored, p.stored_history) {
+                self.history[h].copy_from_slice(&history[p.history]);
+                for (d, v) in self.sigma[f]
+                    .iter_mut()
+                    .zip(sigma[3 * p.facets.start..3 * p.facets.end].chunks_exact(3))
+                {
+                    *d = [v[0], v[1], v[2]];
+                }
+            }
+        }
     }
 
     /// The forces of the volumetric stresses (laws with
@@ -506,11 +832,16 @@ impl Domain {
             return;
         }
         self.tet_sum.fill(0.0);
+        let all = if self.store.partial {
+            &self.store.tet
+        } else {
+            &self.facets.tet
+        };
         for r in &self.ranges {
             if !self.materials[r.material].has_volumetric_stress() {
                 continue;
             }
-            let tets = &self.facets.tet[r.start..r.end];
+            let tets = &all[r.start..r.end];
             for (&t, &tv) in tets.iter().zip(&self.facet_tv[r.start..r.end]) {
                 if t != NO_TET {
                     self.tet_sum[t as usize] += tv;
@@ -607,8 +938,9 @@ impl Domain {
             .lock()
             .unwrap_or_else(|e| e.into_inner());
         let chunk = self.assembly.chunk;
-        let parallel = self.facets.len() >= PARALLEL_MIN_FACETS;
-        for (r, rc) in self.ranges.iter().zip(&self.assembly.ranges) {
+        let parallel = self.n_facets() >= PARALLEL_MIN_FACETS;
+        let ranges = self.ranges.iter().zip(&self.store.local);
+        for ((r, l), rc) in ranges.zip(&self.assembly.ranges) {
             let mat = &*self.materials[r.material];
             let h = mat.history_len();
             let owner = self.exchange();
@@ -616,9 +948,11 @@ impl Domain {
                 if owner.is_some_and(|x| !x.owns(rc.first_chunk + c)) {
                     return;
                 }
-                let a = r.start + c * chunk;
-                let b = (a + chunk).min(r.end);
-                let ha = r.history_offset + h * (a - r.start);
+                let n = chunk.min(r.end - r.start - c * chunk);
+                let a = self.store.at[rc.first_chunk + c];
+                assert_ne!(a, NOT_STORED, "a chunk evaluated here is stored here");
+                let b = a + n;
+                let ha = l.history_offset + h * (a - l.start);
                 *e = mat.stored_energy(
                     self.facets.slice(a, b),
                     self.ndof,
@@ -652,7 +986,7 @@ impl Domain {
     /// rebalances, the chunks of the first partition, whose state the ranks that own them now
     /// send here first: a collective every rank joins), the others left zero.
     pub fn facet_snapshot(&self, u: &[f64]) -> (Vec<FacetFields>, Vec<[f64; 3]>) {
-        let nf = self.facets.len();
+        let nf = self.n_facets();
         let mut out = vec![FacetFields::default(); nf];
         let mut sigma = vec![[0.0; 3]; nf];
         let x = self.exchange();
@@ -664,7 +998,7 @@ impl Domain {
         if let (Some(x), Some(o)) = (x, owners) {
             let moves = o.piece_moves();
             if !moves.is_empty() {
-                let g = self.send_facet_state(x, &moves);
+                let g = self.send_facet_state(x, &moves, false);
                 let (mut ah, mut as_) = (0, 0);
                 for m in moves.iter().filter(|m| m.to == o.rank()) {
                     let c = m.chunk as usize;
@@ -681,7 +1015,8 @@ impl Domain {
             (Some(x), None) => x.owns(c),
         };
         let chunk = self.assembly.chunk;
-        for (r, rc) in self.ranges.iter().zip(&self.assembly.ranges) {
+        let ranges = self.ranges.iter().zip(&self.store.local);
+        for ((r, l), rc) in ranges.zip(&self.assembly.ranges) {
             let mat = &self.materials[r.material];
             let h = mat.history_len();
             out[r.start..r.end]
@@ -693,9 +1028,13 @@ impl Domain {
                     if !writes(cc) {
                         return;
                     }
-                    let a = r.start + c * chunk;
+                    let a = self.store.at[cc];
+                    assert_ne!(
+                        a, NOT_STORED,
+                        "a chunk of this rank's pieces is stored here"
+                    );
                     let b = a + o.len();
-                    let ha = r.history_offset + h * (a - r.start);
+                    let ha = l.history_offset + h * (a - l.start);
                     let (hist, sig) = match (sent[cc], &got) {
                         (Some((ph, ps)), Some(g)) => (
                             &g.history[ph..ph + h * (b - a)],
@@ -745,6 +1084,9 @@ impl Domain {
             + self.ranges.capacity() * size_of::<MaterialRange>()
             + self.assembly.n_chunks() * size_of::<f64>()
             + self.materials.capacity() * size_of::<Arc<dyn MaterialKernel>>()
+            + self.store.at.capacity() * size_of::<usize>()
+            + self.store.local.capacity() * size_of::<MaterialRange>()
+            + (self.store.model_id.capacity() + self.store.tet.capacity()) * size_of::<u32>()
             + self.share.get().map_or(0, |s| {
                 (s.needed_tets.capacity() + s.tet_order.capacity()) * size_of::<u32>()
                     + s.tet_spans.capacity() * size_of::<Range<usize>>()
@@ -767,10 +1109,22 @@ struct ReceivedState {
     history: Vec<f64>,
     /// Traction values received (3 per facet), move after move.
     sigma: Vec<f64>,
+    /// Facets received ([`ROW_LEN`] values each), move after move, when asked for.
+    rows: Vec<f64>,
     /// Per chunk: its span in [`Domain::history`].
     history_spans: Vec<Range<usize>>,
     /// Per chunk: its span in [`Domain::sigma`] seen flat.
     sigma_spans: Vec<Range<usize>>,
+}
+
+/// Values per facet of a moved chunk's facets: the facet ([`FacetSet::encode_rows`]) and its
+/// two slot numbers.
+const ROW_LEN: usize = ROW_VALUES + 2;
+
+/// Whether a rank keeps the facets of chunk `c` (of the domain whose exchange is `x`): those
+/// it evaluates and those of its snapshot pieces.
+fn keeps(x: &dyn crate::dist::ChunkExchange, c: usize) -> bool {
+    x.owns(c) || x.owners().is_some_and(|o| o.in_piece(c))
 }
 
 /// Write the values this rank received for the `moves` whose target it is (`got`, move after
@@ -1057,6 +1411,7 @@ impl Clone for Domain {
             inv_mass: self.inv_mass.clone(),
             facets: self.facets.clone(),
             ranges: self.ranges.clone(),
+            store: self.store.clone(),
             materials: self.materials.clone(),
             history: self.history.clone(),
             tets: self.tets.clone(),

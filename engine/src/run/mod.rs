@@ -150,7 +150,7 @@ impl Prepared {
                 levels.resize(part.level + 1, LevelSummary::default());
             }
             let l = &mut levels[part.level];
-            l.facets += part.domain.facets.len();
+            l.facets += part.domain.n_facets();
             l.particles += part.domain.n_particles();
             l.dt = part.state.dt;
             l.stable_step = if l.stable_step > 0.0 {
@@ -510,7 +510,7 @@ fn facet_updates_per_step(stepper: &dyn Stepper) -> u64 {
     stepper
         .parts()
         .iter()
-        .map(|p| p.domain.facets.len() as u64 * (h / p.state.dt).round() as u64)
+        .map(|p| p.domain.n_facets() as u64 * (h / p.state.dt).round() as u64)
         .sum()
 }
 

@@ -105,7 +105,7 @@ pub(crate) fn section_hashes(
             for p in stepper.parts() {
                 debug(
                     h,
-                    &(p.name, p.level, p.domain.n_dofs(), p.domain.facets.len()),
+                    &(p.name, p.level, p.domain.n_dofs(), p.domain.n_facets()),
                 );
                 h.f64s(&[p.state.dt]);
             }

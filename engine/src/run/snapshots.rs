@@ -525,7 +525,7 @@ impl Snapshots {
         for p in parts {
             let (fields, sigma) = p.domain.facet_snapshot(&p.state.u);
             for (k, (f, s)) in fields.iter().zip(sigma).enumerate() {
-                let m = p.domain.facets.model_id[k] as usize;
+                let m = p.domain.facet_model_ids()[k] as usize;
                 damage[m] = f.damage;
                 opening[m] = f.crack_opening;
                 stress[m] = s;
