@@ -49,7 +49,7 @@ use mpi::traits::*;
 use mpi::Count;
 use std::ops::Range;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::atomic::{AtomicI32, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// Whether this process was started by an MPI launcher (`mpirun`, `srun`): the environment of
@@ -301,7 +301,21 @@ fn distribute(
         }
     }
     // Each rank keeps the facets of its own chunks (and of its snapshot pieces) only.
-    prep.stepper.each_domain_mut(&mut |d| d.keep_own_chunks());
+    let (mut stored, mut all, mut before, mut after) = (0, 0, 0, 0);
+    prep.stepper.each_domain_mut(&mut |d| {
+        before += d.bytes().0;
+        d.keep_own_chunks();
+        after += d.bytes().0;
+        stored += d.n_stored_facets();
+        all += d.n_facets();
+    });
+    if rank == 0 {
+        eprintln!(
+            "distributed: rank 0 keeps the facets of its chunks: {stored} of {all} facets, {:.1} MB of facet data ({:.1} MB for the whole model)",
+            after as f64 / 1e6,
+            before as f64 / 1e6
+        );
+    }
     Ready {
         prep,
         exchanges,
@@ -332,6 +346,12 @@ fn distributed(
         checkpoint_collective: true,
         pieces: Some(pieces),
         on_output_error: Some(abort_on_output_error),
+        release_model_facets: true,
+        at_loop_end: Some(|| {
+            if let Some((now, _)) = resident_memory() {
+                RESIDENT_AT_END.store(now, Ordering::Relaxed);
+            }
+        }),
         ..Default::default()
     };
     let s = run::run(prep, &opts, exec);
@@ -371,6 +391,16 @@ fn distributed(
                 8 * t.moved,
                 last.join(" / "),
                 100.0 * max
+            );
+        }
+    }
+    if rank == 0 {
+        let now = RESIDENT_AT_END.load(Ordering::Relaxed);
+        if let (Some((_, peak)), true) = (resident_memory(), now > 0) {
+            eprintln!(
+                "distributed: rank 0 resident memory at the end of the time loop {:.2} GB, at most {:.2} GB (while the whole model was built)",
+                now as f64 / 1e9,
+                peak as f64 / 1e9
             );
         }
     }
@@ -419,6 +449,26 @@ fn distributed(
         print!("{}", s.time_breakdown.text());
     }
     Ok(())
+}
+
+/// This process's resident memory when its time loop ended [bytes] (0: not read).
+static RESIDENT_AT_END: AtomicU64 = AtomicU64::new(0);
+
+/// This process's resident memory now and at most so far [bytes] (`VmRSS`, `VmHWM` of
+/// `/proc/self/status`; `None` where there is no such file).
+fn resident_memory() -> Option<(u64, u64)> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    let field = |name: &str| -> Option<u64> {
+        let line = text.lines().find(|l| l.starts_with(name))?;
+        let kb: u64 = line[name.len()..]
+            .trim()
+            .trim_end_matches("kB")
+            .trim()
+            .parse()
+            .ok()?;
+        Some(kb * 1024)
+    };
+    Some((field("VmRSS:")?, field("VmHWM:")?))
 }
 
 /// The MPI state of one domain's exchange, used under its mutex.

@@ -292,6 +292,7 @@ pub fn model(
         friction: Vec::new(),
         sets: sets.clone(),
         facet_vertices: vertices,
+        released_facets: None,
     })
 }
 

@@ -4,7 +4,7 @@
 
 use super::assembly::{Assembly, ForceInput, MortonCube, NOT_STORED, PARALLEL_MIN_FACETS};
 use super::boundary::{FrictionDof, LoadedDof, PrescribedDof, Ramp};
-use super::facets::{FacetSet, MaterialRange, ROW_VALUES};
+use super::facets::{row, FacetSet, MaterialRange, ROW_VALUES};
 use super::Model;
 use crate::material::{FacetFields, MaterialKernel};
 use crate::mesh::NO_TET;
@@ -530,7 +530,9 @@ impl Domain {
     /// Keep only the facets of the chunks `keep` names (and their history, tractions and
     /// slot numbers), in chunk order: each from this domain's stored arrays, or, for a chunk
     /// that a move of `got` (moves, this rank, what it received) brought here, its state (and
-    /// its facets if this domain did not store them) from what was received.
+    /// its facets if this domain did not store them) from what was received. One array at a
+    /// time, each old one dropped as its new one is made: the memory on top of the arrays is
+    /// one array's.
     fn rebuild_store(
         &mut self,
         keep: &dyn Fn(usize) -> bool,
@@ -546,70 +548,105 @@ impl Domain {
                 arrived[m.chunk as usize] = Some(pos);
                 pos[0] += p.history.len();
                 pos[1] += 3 * p.facets.len();
-                pos[2] += ROW_LEN * p.facets.len();
+                pos[2] += p.facets.len();
             }
         }
-        let n: usize = places
-            .iter()
-            .enumerate()
-            .filter(|(c, _)| keep(*c))
-            .map(|(_, p)| p.facets.len())
-            .sum();
-        let mut facets = FacetSet::with_capacity(n);
-        let mut slots = Vec::with_capacity(n);
-        let mut sigma: Vec<[f64; 3]> = Vec::with_capacity(n);
-        let mut history = Vec::new();
+        // Per kept chunk, in chunk order: where its facets and its state come from.
+        let mut facets_from = Vec::new();
+        let mut state_from = Vec::new();
         let mut at = vec![NOT_STORED; places.len()];
         let mut local = self.ranges.clone();
+        let (mut n, mut nh) = (0, 0);
         for (c, p) in places.iter().enumerate() {
-            let l = &mut local[p.range];
             if p.facets.start == self.ranges[p.range].start {
-                l.start = facets.len();
-                l.history_offset = history.len();
+                local[p.range].start = n;
+                local[p.range].history_offset = nh;
             }
             if keep(c) {
-                at[c] = facets.len();
+                at[c] = n;
                 let nf = p.facets.len();
-                let received = arrived[c].zip(got.map(|g| g.2));
-                match (&p.stored, received) {
-                    (Some(f), _) => {
-                        facets.extend_rows(&self.facets, f.clone());
-                        slots.extend_from_slice(&self.assembly.slots[f.clone()]);
-                    }
-                    (None, Some(([_, _, r], g))) => {
-                        let rows = &g.rows[r..r + ROW_LEN * nf];
-                        for row in rows.chunks_exact(ROW_LEN) {
-                            facets.push_encoded(&row[..ROW_VALUES]);
-                            slots.push([row[ROW_VALUES] as u16, row[ROW_VALUES + 1] as u16]);
-                        }
-                    }
+                facets_from.push(match (&p.stored, arrived[c]) {
+                    (Some(f), _) => Origin::Here(f.clone()),
+                    (None, Some([_, _, r])) => Origin::Received(r..r + nf),
                     (None, None) => {
                         panic!("chunk {c} is kept here but neither stored nor received")
                     }
-                }
-                match (received, &p.stored_history) {
-                    (Some(([h, s, _], g)), _) => {
-                        history.extend_from_slice(&g.history[h..h + p.history.len()]);
-                        sigma.extend(
-                            g.sigma[s..s + 3 * nf]
-                                .chunks_exact(3)
-                                .map(|v| [v[0], v[1], v[2]]),
-                        );
-                    }
-                    (None, Some(h)) => {
-                        let f = p.stored.clone().expect("stored");
-                        history.extend_from_slice(&self.history[h.clone()]);
-                        sigma.extend_from_slice(&self.sigma[f]);
-                    }
-                    (None, None) => unreachable!("a kept chunk has its facets"),
+                });
+                state_from.push(match (arrived[c], &p.stored, &p.stored_history) {
+                    (Some([h, s, _]), _, _) => (
+                        Origin::Received(h..h + p.history.len()),
+                        Origin::Received(s / 3..s / 3 + nf),
+                    ),
+                    (None, Some(f), Some(h)) => (Origin::Here(h.clone()), Origin::Here(f.clone())),
+                    _ => unreachable!("a kept chunk has its facets"),
+                });
+                n += nf;
+                nh += p.history.len();
+            }
+            local[p.range].end = n;
+        }
+        let empty = ReceivedState::default();
+        let g = got.map_or(&empty, |g| g.2);
+        let rows = &g.rows[..];
+        // One array of the facets at a time, from the old one or the rows received.
+        fn remake<T: Copy>(
+            v: &mut Vec<T>,
+            n: usize,
+            from: &[Origin],
+            rows: &[f64],
+            decode: impl Fn(&[f64]) -> T,
+        ) {
+            let mut new = Vec::with_capacity(n);
+            for o in from {
+                match o {
+                    Origin::Here(f) => new.extend_from_slice(&v[f.clone()]),
+                    Origin::Received(r) => new.extend(
+                        rows[r.start * ROW_LEN..r.end * ROW_LEN]
+                            .chunks_exact(ROW_LEN)
+                            .map(&decode),
+                    ),
                 }
             }
-            local[p.range].end = facets.len();
+            *v = new;
         }
-        self.facets = facets;
-        self.assembly.slots = slots;
-        self.sigma = sigma;
+        let v3 = |r: &[f64], o: usize| DVec3::new(r[o], r[o + 1], r[o + 2]);
+        let f = &mut self.facets;
+        remake(&mut f.i, n, &facets_from, rows, |r| r[row::I] as u32);
+        remake(&mut f.j, n, &facets_from, rows, |r| r[row::J] as u32);
+        remake(&mut f.tet, n, &facets_from, rows, |r| r[row::TET] as u32);
+        remake(&mut f.model_id, n, &facets_from, rows, |r| {
+            r[row::MODEL_ID] as u32
+        });
+        remake(&mut f.area, n, &facets_from, rows, |r| r[row::AREA]);
+        remake(&mut f.length, n, &facets_from, rows, |r| r[row::LENGTH]);
+        remake(&mut f.n, n, &facets_from, rows, |r| v3(r, row::N));
+        remake(&mut f.m, n, &facets_from, rows, |r| v3(r, row::M));
+        remake(&mut f.ri, n, &facets_from, rows, |r| v3(r, row::RI));
+        remake(&mut f.rj, n, &facets_from, rows, |r| v3(r, row::RJ));
+        remake(&mut self.assembly.slots, n, &facets_from, rows, |r| {
+            [r[ROW_VALUES] as u16, r[ROW_VALUES + 1] as u16]
+        });
+        // The state: history values and tractions, from the old arrays or what was received.
+        let mut history = Vec::with_capacity(nh);
+        for (o, _) in &state_from {
+            match o {
+                Origin::Here(h) => history.extend_from_slice(&self.history[h.clone()]),
+                Origin::Received(h) => history.extend_from_slice(&g.history[h.clone()]),
+            }
+        }
         self.history = history;
+        let mut sigma = Vec::with_capacity(n);
+        for (_, o) in &state_from {
+            match o {
+                Origin::Here(f) => sigma.extend_from_slice(&self.sigma[f.clone()]),
+                Origin::Received(f) => sigma.extend(
+                    g.sigma[3 * f.start..3 * f.end]
+                        .chunks_exact(3)
+                        .map(|v| [v[0], v[1], v[2]]),
+                ),
+            }
+        }
+        self.sigma = sigma;
         self.store.at = at;
         self.store.local = local;
     }
@@ -1103,7 +1140,17 @@ impl Domain {
     }
 }
 
+/// Where a chunk's values come from when a domain rebuilds its store
+/// ([`Domain::rebuild_store`]): its positions in the domain's own arrays, or in what it
+/// received (facets: rows of [`ROW_LEN`] values; history values; facets of the tractions).
+#[derive(Clone, Debug)]
+enum Origin {
+    Here(Range<usize>),
+    Received(Range<usize>),
+}
+
 /// The facet state another rank sent this one ([`Domain::send_facet_state`]).
+#[derive(Default)]
 struct ReceivedState {
     /// History values received, move after move (the moves whose `to` is this rank).
     history: Vec<f64>,
@@ -1541,6 +1588,7 @@ mod tests {
             friction: Vec::new(),
             sets: Default::default(),
             facet_vertices: None,
+            released_facets: None,
         }
     }
 

@@ -124,25 +124,9 @@ impl FacetSet {
                 + self.centroid.capacity())
                 * size_of::<DVec3>()
     }
-    /// Append facets `rows` of `other` unchanged (a domain keeping some of its chunks:
-    /// [`crate::model::Domain::keep_own_chunks`]).
-    pub(crate) fn extend_rows(&mut self, other: &FacetSet, rows: std::ops::Range<usize>) {
-        let r = rows;
-        self.i.extend_from_slice(&other.i[r.clone()]);
-        self.j.extend_from_slice(&other.j[r.clone()]);
-        self.n.extend_from_slice(&other.n[r.clone()]);
-        self.m.extend_from_slice(&other.m[r.clone()]);
-        self.area.extend_from_slice(&other.area[r.clone()]);
-        self.length.extend_from_slice(&other.length[r.clone()]);
-        self.ri.extend_from_slice(&other.ri[r.clone()]);
-        self.rj.extend_from_slice(&other.rj[r.clone()]);
-        self.tet.extend_from_slice(&other.tet[r.clone()]);
-        self.model_id.extend_from_slice(&other.model_id[r]);
-    }
-
-    /// Facets `rows` as [`ROW_VALUES`] values each (ids as exact `f64`s), appended to
-    /// `out`: what a rank sends when a chunk it gives away moves to a rank that does not
-    /// hold its facets ([`FacetSet::push_encoded`] reads them back, bit for bit).
+    /// Facets `rows` as [`ROW_VALUES`] values each (ids as exact `f64`s; the layout of
+    /// [`row`]), appended to `out`: what a rank sends when a chunk it gives away moves to a
+    /// rank that does not hold its facets (which reads them back bit for bit).
     pub(crate) fn encode_rows(&self, rows: std::ops::Range<usize>, out: &mut Vec<f64>) {
         for k in rows {
             out.extend_from_slice(&[
@@ -156,24 +140,6 @@ impl FacetSet {
             for v in [self.n[k], self.m[k], self.ri[k], self.rj[k]] {
                 out.extend_from_slice(&v.to_array());
             }
-        }
-    }
-
-    /// Append the facets [`FacetSet::encode_rows`] wrote into `data` ([`ROW_VALUES`] each).
-    pub(crate) fn push_encoded(&mut self, data: &[f64]) {
-        assert_eq!(data.len() % ROW_VALUES, 0, "whole facet rows");
-        for r in data.chunks_exact(ROW_VALUES) {
-            self.i.push(r[0] as u32);
-            self.j.push(r[1] as u32);
-            self.tet.push(r[2] as u32);
-            self.model_id.push(r[3] as u32);
-            self.area.push(r[4]);
-            self.length.push(r[5]);
-            let v = |o: usize| DVec3::new(r[o], r[o + 1], r[o + 2]);
-            self.n.push(v(6));
-            self.m.push(v(9));
-            self.ri.push(v(12));
-            self.rj.push(v(15));
         }
     }
 
@@ -194,6 +160,30 @@ impl FacetSet {
 
 /// Values per facet of [`FacetSet::encode_rows`]: four ids, area, length and four vectors.
 pub(crate) const ROW_VALUES: usize = 18;
+
+/// Where each array of a [`FacetSet`] is in a row of [`FacetSet::encode_rows`].
+pub(crate) mod row {
+    /// `i`.
+    pub const I: usize = 0;
+    /// `j`.
+    pub const J: usize = 1;
+    /// `tet`.
+    pub const TET: usize = 2;
+    /// `model_id`.
+    pub const MODEL_ID: usize = 3;
+    /// `area`.
+    pub const AREA: usize = 4;
+    /// `length`.
+    pub const LENGTH: usize = 5;
+    /// `n` (3 values).
+    pub const N: usize = 6;
+    /// `m` (3 values).
+    pub const M: usize = 9;
+    /// `ri` (3 values).
+    pub const RI: usize = 12;
+    /// `rj` (3 values).
+    pub const RJ: usize = 15;
+}
 
 /// A contiguous range of facets sharing one material.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -66,9 +66,27 @@ pub struct Model {
     pub sets: BTreeMap<String, Vec<u32>>,
     /// Facet polygon vertices, for output, in model facet order.
     pub facet_vertices: Option<Vec<[DVec3; 3]>>,
+    /// The number of facets once [`Model::release_facets`] dropped them, `None` while
+    /// `facets` holds them.
+    pub released_facets: Option<usize>,
 }
 
 impl Model {
+    /// Facets of the model (also after [`Model::release_facets`]).
+    pub fn n_facets(&self) -> usize {
+        self.released_facets.unwrap_or(self.facets.len())
+    }
+
+    /// Drop the facets' geometry and polygon vertices (their count stays: [`Model::n_facets`]),
+    /// once the domains, which hold their own copies, are built and the outputs opened: a
+    /// distributed run's rank then holds facets only for its own chunks
+    /// ([`crate::model::Domain::keep_own_chunks`]). Nothing may read `facets` afterwards.
+    pub fn release_facets(&mut self) {
+        self.released_facets = Some(self.n_facets());
+        self.facets = FacetSet::default();
+        self.facet_vertices = None;
+    }
+
     /// DOFs per particle (3 or 6).
     pub fn ndof(&self) -> usize {
         self.dofs.per_particle()

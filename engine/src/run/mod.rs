@@ -91,6 +91,14 @@ pub struct RunOptions {
     /// cannot see this rank's failure and would wait for it in the next exchange. `None`: the
     /// run ends with status `error` as usual.
     pub on_output_error: Option<fn(&str)>,
+    /// Drop the model's facet geometry ([`crate::model::Model::release_facets`]) once the
+    /// outputs are open and the checkpoint hashes computed, when nothing else holds the
+    /// scene: the domains have their own copies. A distributed run's ranks, which keep only
+    /// their own chunks' facets, set it.
+    pub release_model_facets: bool,
+    /// Called once the time loop has ended, while the stepper and its state are still held
+    /// (a distributed run reads its resident memory there).
+    pub at_loop_end: Option<fn()>,
 }
 
 /// One part of a stepper with its step checked against its guaranteed stable step.
@@ -523,7 +531,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         return summary;
     }
     let n_steps = prep.n_steps();
-    let scene = prep.scene.clone();
+    let mut scene = prep.scene;
     let model = &scene.model;
     let mut stepper = prep.stepper;
     let every = scene
@@ -573,6 +581,13 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             return summary;
         }
     };
+    if opts.release_model_facets {
+        // Nothing reads the model's facets from here on (the snapshot encoder has its own).
+        if let Some(s) = Arc::get_mut(&mut scene) {
+            s.model.release_facets();
+        }
+    }
+    let model = &scene.model;
     let ck_path =
         (!opts.no_files).then(|| Path::new(&summary.out_dir).join(restart::CHECKPOINT_FILE));
     let mut progress = Progress::new(opts.progress, n_steps);
@@ -886,6 +901,9 @@ fn finish_summary(
     t: f64,
     stopped: Option<(Status, String)>,
 ) {
+    if let Some(f) = opts.at_loop_end {
+        f();
+    }
     summary.steps = step;
     summary.t_end = t;
     summary.facet_updates = facet_updates_per_step(stepper) * taken;

@@ -517,7 +517,7 @@ impl Snapshots {
         // collective (`Domain::facet_snapshot`), which every rank must join even if its own
         // writer has just failed (the error below then ends the job through the run's hook).
         let (u, v, theta) = global_fields(model, parts);
-        let nf = model.facets.len();
+        let nf = model.n_facets();
         let mut damage = vec![0.0; nf];
         let mut opening = vec![0.0; nf];
         let mut stress = vec![[0.0; 3]; nf];
