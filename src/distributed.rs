@@ -375,18 +375,19 @@ fn distributed(
             t.seconds / taken as f64
         );
         if args.rebalance_every > 0 {
-            let (mut decisions, mut cuts, mut chunks) = (0, 0, 0);
+            let (mut decisions, mut cuts, mut chunks, mut seconds) = (0, 0, 0, 0.0);
             let (mut last, mut max) = (Vec::new(), 0.0f64);
             for x in &exchanges {
                 let r = x.owners.stats();
                 decisions += r.decisions;
                 cuts += r.rebalances;
                 chunks += r.chunks_moved;
+                seconds += r.move_seconds;
                 last.push(format!("{:.1}", 100.0 * r.last_imbalance));
                 max = max.max(r.max_imbalance);
             }
             eprintln!(
-                "distributed: rebalancing every {} macro steps: {decisions} decisions, {cuts} new cuts, {chunks} chunks moved, rank 0 received {} bytes of chunk state; measured imbalance at the last decision {} % per part, at most {:.1} %",
+                "distributed: rebalancing every {} macro steps: {decisions} decisions, {cuts} new cuts, {chunks} chunks moved, rank 0 received {} bytes of chunk state and spent {seconds:.3} s moving chunks; measured imbalance at the last decision {} % per part, at most {:.1} %",
                 args.rebalance_every,
                 8 * t.moved,
                 last.join(" / "),
@@ -636,7 +637,8 @@ impl ChunkExchange for MpiExchange {
         let me = self.rank as u32;
         let len = |m: &ChunkMove| spans[m.chunk as usize].len();
         const TOO_MANY: &str = "a rebalance moves at most 2^31 - 1 values";
-        let mut send = Vec::new();
+        let mut send =
+            Vec::with_capacity(moves.iter().filter(|m| m.from == me).map(|m| len(m)).sum());
         let mut send_lens = vec![0usize; self.size];
         for (to, n) in send_lens.iter_mut().enumerate() {
             let before = send.len();

@@ -85,6 +85,18 @@ fn identical_on_1_2_3_ranks(scene: &str) -> String {
                 stderr.contains(&format!("distributed: {np} ranks")),
                 "np {np}: {stderr}"
             );
+            let (kept, all) = facets_kept(&stderr);
+            // Rank 0 holds the facets of its own chunks only: its share of the facet work
+            // per coarse step, which for central difference (one evaluation per step) is
+            // its facets.
+            assert!(0 < kept && kept < all, "np {np}: {stderr}");
+            if scene.contains("-cd") {
+                assert_eq!(kept, facet_work(&stderr)[0], "np {np}: {stderr}");
+            }
+            assert!(
+                stderr.contains("distributed: rank 0 resident memory at the end of the time loop"),
+                "np {np}: {stderr}"
+            );
         }
         // One summary, from rank 0.
         let stdout = String::from_utf8_lossy(&o.stdout);
@@ -96,6 +108,26 @@ fn identical_on_1_2_3_ranks(scene: &str) -> String {
         );
     }
     reference
+}
+
+/// From a distributed run's report: the facets rank 0 keeps and the facets of the model.
+fn facets_kept(stderr: &str) -> (u64, u64) {
+    let key = "distributed: rank 0 keeps the facets of its chunks: ";
+    let at = stderr.find(key).expect("the report of the facets kept") + key.len();
+    let words: Vec<&str> = stderr[at..].split_whitespace().take(3).collect();
+    assert_eq!(words[1], "of", "{stderr}");
+    (words[0].parse().unwrap(), words[2].parse().unwrap())
+}
+
+/// From a distributed run's report: every rank's facet work per coarse step.
+fn facet_work(stderr: &str) -> Vec<u64> {
+    let key = "facet work per coarse step [";
+    let at = stderr.find(key).expect("the partition's report") + key.len();
+    let end = at + stderr[at..].find(']').unwrap();
+    stderr[at..end]
+        .split(", ")
+        .map(|w| w.parse().unwrap())
+        .collect()
 }
 
 /// The last value of column `name` of a history.

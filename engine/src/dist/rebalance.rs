@@ -77,6 +77,9 @@ pub struct RebalanceStats {
     pub last_imbalance: f64,
     /// The largest measured imbalance [-] at a decision.
     pub max_imbalance: f64,
+    /// Wall time this rank spent moving chunks [s]: sending their state (and facets) and
+    /// rebuilding its stored facets ([`crate::model::Domain::between_macro_steps`]).
+    pub move_seconds: f64,
 }
 
 /// The chunk owners of one domain on one rank of a distributed run, which rebalancing may
@@ -177,6 +180,11 @@ impl Owners {
     /// Whether chunk `c` is in this rank's snapshot pieces (the first partition's owner).
     pub fn in_piece(&self, c: usize) -> bool {
         self.piece[c] == self.rank
+    }
+
+    /// The rank whose snapshot pieces hold chunk `c` (its owner in the first partition).
+    pub fn piece_rank(&self, c: usize) -> u32 {
+        self.piece[c]
     }
 
     /// Whether the chunks are timed (rebalancing is on).
@@ -310,6 +318,14 @@ impl Owners {
     /// rank).
     pub fn piece_moves(&self) -> Vec<ChunkMove> {
         moves(&self.current(), &self.piece)
+    }
+
+    /// Count `seconds` [s] of wall time spent moving chunks ([`RebalanceStats::move_seconds`]).
+    pub fn add_move_time(&self, seconds: f64) {
+        self.stats
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .move_seconds += seconds;
     }
 
     /// What was done so far.

@@ -449,6 +449,7 @@ impl Domain {
         if !o.has_pending() {
             return;
         }
+        let t0 = std::time::Instant::now();
         let moves = o.pending_moves();
         let rank = o.rank();
         let partial = self.store.partial;
@@ -468,9 +469,12 @@ impl Domain {
             let sigma = self.sigma.as_flattened_mut();
             write_received(sigma, &got.sigma_spans, &moves, rank, &got.sigma);
         }
-        let share = self.rank_share(x);
+        let share = self.rank_share(x.clone());
         if let Some(s) = self.share.get_mut() {
             *s = share;
+        }
+        if let Some(o) = x.owners() {
+            o.add_move_time(t0.elapsed().as_secs_f64());
         }
     }
 
@@ -494,29 +498,35 @@ impl Domain {
                 _ => (0..p.history.len(), 0..3 * p.facets.len()),
             })
             .unzip();
-        let rows = if with_rows {
-            // The facets of the chunks this rank gives away, in `moves` order.
-            let me = x.owners().map(|o| o.rank());
-            let mut data = Vec::new();
-            let mut spans: Vec<Range<usize>> =
-                places.iter().map(|p| 0..ROW_LEN * p.facets.len()).collect();
-            for m in moves.iter().filter(|m| Some(m.from) == me) {
-                let c = m.chunk as usize;
-                let f = places[c]
-                    .stored
-                    .clone()
-                    .expect("a rank gives away a chunk it stores");
-                let start = data.len();
-                for k in f {
-                    self.facets.encode_rows(k..k + 1, &mut data);
-                    let [si, sj] = self.assembly.slots[k];
-                    data.extend_from_slice(&[f64::from(si), f64::from(sj)]);
+        let rows = match (with_rows, x.owners()) {
+            (true, Some(o)) => {
+                // The facets of the chunks this rank gives away to a rank that does not hold
+                // them (it holds those of its snapshot pieces), in `moves` order.
+                let mut data = Vec::new();
+                let mut spans: Vec<Range<usize>> =
+                    places.iter().map(|p| 0..ROW_LEN * p.facets.len()).collect();
+                for m in moves {
+                    let c = m.chunk as usize;
+                    if o.piece_rank(c) == m.to {
+                        spans[c] = 0..0;
+                    } else if m.from == o.rank() {
+                        let f = places[c]
+                            .stored
+                            .clone()
+                            .expect("a rank gives away a chunk it stores");
+                        let start = data.len();
+                        data.reserve(ROW_LEN * f.len());
+                        for k in f {
+                            self.facets.encode_rows(k..k + 1, &mut data);
+                            let [si, sj] = self.assembly.slots[k];
+                            data.extend_from_slice(&[f64::from(si), f64::from(sj)]);
+                        }
+                        spans[c] = start..data.len();
+                    }
                 }
-                spans[c] = start..data.len();
+                x.send_chunks(&data, &spans, moves)
             }
-            x.send_chunks(&data, &spans, moves)
-        } else {
-            Vec::new()
+            _ => Vec::new(),
         };
         ReceivedState {
             history: x.send_chunks(&self.history, &history_spans, moves),
@@ -530,16 +540,17 @@ impl Domain {
     /// Keep only the facets of the chunks `keep` names (and their history, tractions and
     /// slot numbers), in chunk order: each from this domain's stored arrays, or, for a chunk
     /// that a move of `got` (moves, this rank, what it received) brought here, its state (and
-    /// its facets if this domain did not store them) from what was received. One array at a
-    /// time, each old one dropped as its new one is made: the memory on top of the arrays is
-    /// one array's.
+    /// its facets if this domain did not store them) from what was received. In place, array
+    /// by array ([`relocate`]): no array is copied whole, and the memory grows only by what
+    /// arrives.
     fn rebuild_store(
         &mut self,
         keep: &dyn Fn(usize) -> bool,
         got: Option<(&[crate::dist::ChunkMove], u32, &ReceivedState)>,
     ) {
         let places = self.chunks();
-        // Per chunk that came here: where its values start in what was received.
+        // Per chunk that came here: where its values start in what was received (history
+        // values, traction values, facet rows).
         let mut arrived: Vec<Option<[usize; 3]>> = vec![None; places.len()];
         if let Some((moves, rank, _)) = got {
             let mut pos = [0usize; 3];
@@ -548,12 +559,14 @@ impl Domain {
                 arrived[m.chunk as usize] = Some(pos);
                 pos[0] += p.history.len();
                 pos[1] += 3 * p.facets.len();
-                pos[2] += p.facets.len();
+                // Its facets came only if this rank did not hold them (`send_facet_state`).
+                if p.stored.is_none() {
+                    pos[2] += p.facets.len();
+                }
             }
         }
-        // Per kept chunk, in chunk order: where its facets and its state come from.
-        let mut facets_from = Vec::new();
-        let mut state_from = Vec::new();
+        // Per kept chunk, in chunk order: where its facets and its state come from and go.
+        let (mut facets_to, mut history_to, mut sigma_to) = (Vec::new(), Vec::new(), Vec::new());
         let mut at = vec![NOT_STORED; places.len()];
         let mut local = self.ranges.clone();
         let (mut n, mut nh) = (0, 0);
@@ -564,89 +577,92 @@ impl Domain {
             }
             if keep(c) {
                 at[c] = n;
-                let nf = p.facets.len();
-                facets_from.push(match (&p.stored, arrived[c]) {
-                    (Some(f), _) => Origin::Here(f.clone()),
-                    (None, Some([_, _, r])) => Origin::Received(r..r + nf),
-                    (None, None) => {
-                        panic!("chunk {c} is kept here but neither stored nor received")
+                let (nf, len_h) = (p.facets.len(), p.history.len());
+                let stored = p.stored.as_ref().map(|f| f.start);
+                let stored_h = p.stored_history.as_ref().map(|h| h.start);
+                // Facets arrive only for a chunk this rank did not hold.
+                let rows = arrived[c].filter(|_| stored.is_none()).map(|a| a[2]);
+                assert!(
+                    stored.is_some() || rows.is_some(),
+                    "chunk {c} is kept here but neither stored nor received"
+                );
+                // Facets: the stored ones if any; the state: what arrived if anything.
+                facets_to.push(Place::new(stored, rows, n, nf));
+                match arrived[c] {
+                    Some([h, s, _]) => {
+                        history_to.push(Place::new(None, Some(h), nh, len_h));
+                        sigma_to.push(Place::new(None, Some(s / 3), n, nf));
                     }
-                });
-                state_from.push(match (arrived[c], &p.stored, &p.stored_history) {
-                    (Some([h, s, _]), _, _) => (
-                        Origin::Received(h..h + p.history.len()),
-                        Origin::Received(s / 3..s / 3 + nf),
-                    ),
-                    (None, Some(f), Some(h)) => (Origin::Here(h.clone()), Origin::Here(f.clone())),
-                    _ => unreachable!("a kept chunk has its facets"),
-                });
+                    None => {
+                        history_to.push(Place::new(stored_h, None, nh, len_h));
+                        sigma_to.push(Place::new(stored, None, n, nf));
+                    }
+                }
                 n += nf;
-                nh += p.history.len();
+                nh += len_h;
             }
             local[p.range].end = n;
         }
         let empty = ReceivedState::default();
         let g = got.map_or(&empty, |g| g.2);
         let rows = &g.rows[..];
-        // One array of the facets at a time, from the old one or the rows received.
-        fn remake<T: Copy>(
+        // One array of the facets at a time, from its own values or the rows received.
+        fn remake<T: Copy + Default>(
             v: &mut Vec<T>,
             n: usize,
-            from: &[Origin],
+            to: &[Place],
             rows: &[f64],
             decode: impl Fn(&[f64]) -> T,
         ) {
-            let mut new = Vec::with_capacity(n);
-            for o in from {
-                match o {
-                    Origin::Here(f) => new.extend_from_slice(&v[f.clone()]),
-                    Origin::Received(r) => new.extend(
-                        rows[r.start * ROW_LEN..r.end * ROW_LEN]
-                            .chunks_exact(ROW_LEN)
-                            .map(&decode),
-                    ),
+            relocate(v, to, n);
+            for p in to {
+                if let Some(r) = p.received {
+                    let src = &rows[r * ROW_LEN..(r + p.len) * ROW_LEN];
+                    for (d, row) in v[p.to..p.to + p.len]
+                        .iter_mut()
+                        .zip(src.chunks_exact(ROW_LEN))
+                    {
+                        *d = decode(row);
+                    }
                 }
             }
-            *v = new;
         }
         let v3 = |r: &[f64], o: usize| DVec3::new(r[o], r[o + 1], r[o + 2]);
         let f = &mut self.facets;
-        remake(&mut f.i, n, &facets_from, rows, |r| r[row::I] as u32);
-        remake(&mut f.j, n, &facets_from, rows, |r| r[row::J] as u32);
-        remake(&mut f.tet, n, &facets_from, rows, |r| r[row::TET] as u32);
-        remake(&mut f.model_id, n, &facets_from, rows, |r| {
+        remake(&mut f.i, n, &facets_to, rows, |r| r[row::I] as u32);
+        remake(&mut f.j, n, &facets_to, rows, |r| r[row::J] as u32);
+        remake(&mut f.tet, n, &facets_to, rows, |r| r[row::TET] as u32);
+        remake(&mut f.model_id, n, &facets_to, rows, |r| {
             r[row::MODEL_ID] as u32
         });
-        remake(&mut f.area, n, &facets_from, rows, |r| r[row::AREA]);
-        remake(&mut f.length, n, &facets_from, rows, |r| r[row::LENGTH]);
-        remake(&mut f.n, n, &facets_from, rows, |r| v3(r, row::N));
-        remake(&mut f.m, n, &facets_from, rows, |r| v3(r, row::M));
-        remake(&mut f.ri, n, &facets_from, rows, |r| v3(r, row::RI));
-        remake(&mut f.rj, n, &facets_from, rows, |r| v3(r, row::RJ));
-        remake(&mut self.assembly.slots, n, &facets_from, rows, |r| {
+        remake(&mut f.area, n, &facets_to, rows, |r| r[row::AREA]);
+        remake(&mut f.length, n, &facets_to, rows, |r| r[row::LENGTH]);
+        remake(&mut f.n, n, &facets_to, rows, |r| v3(r, row::N));
+        remake(&mut f.m, n, &facets_to, rows, |r| v3(r, row::M));
+        remake(&mut f.ri, n, &facets_to, rows, |r| v3(r, row::RI));
+        remake(&mut f.rj, n, &facets_to, rows, |r| v3(r, row::RJ));
+        remake(&mut self.assembly.slots, n, &facets_to, rows, |r| {
             [r[ROW_VALUES] as u16, r[ROW_VALUES + 1] as u16]
         });
-        // The state: history values and tractions, from the old arrays or what was received.
-        let mut history = Vec::with_capacity(nh);
-        for (o, _) in &state_from {
-            match o {
-                Origin::Here(h) => history.extend_from_slice(&self.history[h.clone()]),
-                Origin::Received(h) => history.extend_from_slice(&g.history[h.clone()]),
+        // The state: history values and tractions, kept or received.
+        relocate(&mut self.history, &history_to, nh);
+        for p in &history_to {
+            if let Some(r) = p.received {
+                self.history[p.to..p.to + p.len].copy_from_slice(&g.history[r..r + p.len]);
             }
         }
-        self.history = history;
-        let mut sigma = Vec::with_capacity(n);
-        for (_, o) in &state_from {
-            match o {
-                Origin::Here(f) => sigma.extend_from_slice(&self.sigma[f.clone()]),
-                Origin::Received(f) => sigma.extend(
-                    g.sigma[3 * f.start..3 * f.end]
-                        .chunks_exact(3)
-                        .map(|v| [v[0], v[1], v[2]]),
-                ),
+        relocate(&mut self.sigma, &sigma_to, n);
+        for p in &sigma_to {
+            if let Some(r) = p.received {
+                let src = &g.sigma[3 * r..3 * (r + p.len)];
+                for (d, v) in self.sigma[p.to..p.to + p.len]
+                    .iter_mut()
+                    .zip(src.chunks_exact(3))
+                {
+                    *d = [v[0], v[1], v[2]];
+                }
             }
         }
-        self.sigma = sigma;
         self.store.at = at;
         self.store.local = local;
     }
@@ -668,6 +684,21 @@ impl Domain {
             self.store.partial = true;
         }
         self.rebuild_store(&|c| keeps(x.as_ref(), c), None);
+        // Give the memory of the dropped chunks back.
+        let f = &mut self.facets;
+        f.i.shrink_to_fit();
+        f.j.shrink_to_fit();
+        f.tet.shrink_to_fit();
+        f.model_id.shrink_to_fit();
+        f.area.shrink_to_fit();
+        f.length.shrink_to_fit();
+        f.n.shrink_to_fit();
+        f.m.shrink_to_fit();
+        f.ri.shrink_to_fit();
+        f.rj.shrink_to_fit();
+        self.assembly.slots.shrink_to_fit();
+        self.history.shrink_to_fit();
+        self.sigma.shrink_to_fit();
     }
 
     /// Facets of the domain (stored or not: [`Domain::keep_own_chunks`]).
@@ -1140,13 +1171,50 @@ impl Domain {
     }
 }
 
-/// Where a chunk's values come from when a domain rebuilds its store
-/// ([`Domain::rebuild_store`]): its positions in the domain's own arrays, or in what it
-/// received (facets: rows of [`ROW_LEN`] values; history values; facets of the tractions).
-#[derive(Clone, Debug)]
-enum Origin {
-    Here(Range<usize>),
-    Received(Range<usize>),
+/// Where a kept chunk's values go in one of a domain's stored arrays when it rebuilds its
+/// store ([`Domain::rebuild_store`]), and where they come from: the same array (`from`) or
+/// what the domain received (`received`: its position there, in the array's units).
+#[derive(Clone, Copy, Debug)]
+struct Place {
+    from: Option<usize>,
+    received: Option<usize>,
+    to: usize,
+    len: usize,
+}
+
+impl Place {
+    fn new(from: Option<usize>, received: Option<usize>, to: usize, len: usize) -> Place {
+        // What was received wins: a chunk's state on its new owner is the one it was sent.
+        let from = if received.is_some() { None } else { from };
+        Place {
+            from,
+            received,
+            to,
+            len,
+        }
+    }
+}
+
+/// Move the values of `places` (ascending `to`, disjoint) within `v` to their new
+/// positions, then make `v` `len` long; the places with nothing `from` keep whatever is
+/// there (the caller fills them). In place: first the values that move towards the start,
+/// in ascending order, then those that move towards the end, in descending order, so that no
+/// value is overwritten before it has moved (the new positions keep the order of the old).
+fn relocate<T: Copy + Default>(v: &mut Vec<T>, places: &[Place], len: usize) {
+    if v.len() < len {
+        v.resize(len, T::default());
+    }
+    for p in places {
+        if let Some(f) = p.from.filter(|&f| p.to <= f) {
+            v.copy_within(f..f + p.len, p.to);
+        }
+    }
+    for p in places.iter().rev() {
+        if let Some(f) = p.from.filter(|&f| p.to > f) {
+            v.copy_within(f..f + p.len, p.to);
+        }
+    }
+    v.truncate(len);
 }
 
 /// The facet state another rank sent this one ([`Domain::send_facet_state`]).
@@ -1590,6 +1658,41 @@ mod tests {
             facet_vertices: None,
             released_facets: None,
         }
+    }
+
+    /// `relocate` moves values towards the start and towards the end in one array without
+    /// overwriting any before it has moved, and leaves the received places to the caller.
+    #[test]
+    fn relocate_moves_kept_values_both_ways_in_place() {
+        let mut v: Vec<u32> = (0..30).collect();
+        let p = |from: Option<usize>, to: usize, len: usize| Place::new(from, None, to, len);
+        let r = |to: usize, len: usize| Place::new(Some(99), Some(0), to, len);
+        let places = [
+            p(Some(0), 0, 4),
+            p(Some(10), 4, 3),
+            r(7, 5),
+            p(Some(13), 12, 3),
+            r(15, 10),
+            p(Some(20), 25, 5),
+            p(Some(26), 30, 4),
+        ];
+        relocate(&mut v, &places, 34);
+        assert_eq!(v.len(), 34);
+        let mut want: Vec<Option<u32>> = Vec::new();
+        for q in &places {
+            for k in 0..q.len {
+                want.push(q.from.map(|f| (f + k) as u32));
+            }
+        }
+        for (k, w) in want.iter().enumerate() {
+            if let Some(w) = w {
+                assert_eq!(v[k], *w, "position {k}");
+            }
+        }
+        assert!(
+            places[2].from.is_none(),
+            "what was received wins over a stored copy"
+        );
     }
 
     #[test]

@@ -128,7 +128,9 @@ impl FacetSet {
     /// [`row`]), appended to `out`: what a rank sends when a chunk it gives away moves to a
     /// rank that does not hold its facets (which reads them back bit for bit).
     pub(crate) fn encode_rows(&self, rows: std::ops::Range<usize>, out: &mut Vec<f64>) {
+        out.reserve(ROW_VALUES * rows.len());
         for k in rows {
+            let [n, m, ri, rj] = [self.n[k], self.m[k], self.ri[k], self.rj[k]];
             out.extend_from_slice(&[
                 self.i[k] as f64,
                 self.j[k] as f64,
@@ -136,10 +138,19 @@ impl FacetSet {
                 self.model_id[k] as f64,
                 self.area[k],
                 self.length[k],
+                n.x,
+                n.y,
+                n.z,
+                m.x,
+                m.y,
+                m.z,
+                ri.x,
+                ri.y,
+                ri.z,
+                rj.x,
+                rj.y,
+                rj.z,
             ]);
-            for v in [self.n[k], self.m[k], self.ri[k], self.rj[k]] {
-                out.extend_from_slice(&v.to_array());
-            }
         }
     }
 
