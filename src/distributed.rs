@@ -9,9 +9,13 @@
 //! on recorded steps, their stored-energy partials). Each rank then sums every particle's slots
 //! in the single-process order and advances every particle, so every rank holds the state of
 //! one process, bit for bit, and history.csv (written by rank 0 alone) is the single-process
-//! file. The state is replicated (every rank holds the whole model): the memory of one rank is
-//! that of one process, and the bytes a rank receives per evaluation are the slot forces of
-//! the chunks it does not own (and, for a law with a volumetric stress, their facets' A ℓ t_V).
+//! file. The particle state is replicated (every rank advances every particle), and the bytes a
+//! rank receives per evaluation are the slot forces of the chunks it does not own (and, for a
+//! law with a volumetric stress, their facets' A ℓ t_V). The facets are not: once partitioned,
+//! each rank keeps the facets (geometry, history, tractions, slot numbers) of its own chunks
+//! only (`Domain::keep_own_chunks`) and the model's copy is dropped once the outputs are open
+//! (`RunOptions::release_model_facets`), so after set-up a rank's memory for facets is its
+//! share; set-up itself still builds the whole model and domains on every rank.
 //!
 //! Only a chunk's owner keeps its facets' material history and tractions current, and a rank
 //! computes the tet volumetric strains ε_V of only the tets its chunks' facets read
@@ -24,8 +28,9 @@
 //! Rebalancing (`--rebalance-every N`, [`ldpm_engine::dist::rebalance`]): each rank times the
 //! chunks it evaluates; every N macro steps the times ride with a force exchange, every rank
 //! computes the same new cut from them, and between the next two macro steps the history and
-//! tractions of the chunks that change hands go from their old owners to the new ones
-//! ([`ChunkExchange::send_chunks`], one `MPI_Alltoallv` per array). The snapshot pieces stay
+//! tractions of the chunks that change hands go from their old owners to the new ones, with
+//! their facets when the new owner does not hold them ([`ChunkExchange::send_chunks`], one
+//! `MPI_Alltoallv` per array). The snapshot pieces stay
 //! those of the first partition.
 //!
 //! Stops: a signal on any rank is agreed at the next force evaluation (its number rides with
@@ -637,8 +642,7 @@ impl ChunkExchange for MpiExchange {
         let me = self.rank as u32;
         let len = |m: &ChunkMove| spans[m.chunk as usize].len();
         const TOO_MANY: &str = "a rebalance moves at most 2^31 - 1 values";
-        let mut send =
-            Vec::with_capacity(moves.iter().filter(|m| m.from == me).map(|m| len(m)).sum());
+        let mut send = Vec::with_capacity(moves.iter().filter(|m| m.from == me).map(&len).sum());
         let mut send_lens = vec![0usize; self.size];
         for (to, n) in send_lens.iter_mut().enumerate() {
             let before = send.len();

@@ -41,8 +41,9 @@ pub use forces::ForcePlan;
 pub use rebalance::{ChunkMove, Owners, Rebalance};
 
 /// A distributed run's exchange of chunk results, set on each rank's domains
-/// ([`Domain::set_exchange`]). Every rank holds the whole model and state; a force evaluation
-/// evaluates only the chunks the rank owns, then calls [`ChunkExchange::exchange`] (a
+/// ([`Domain::set_exchange`]). Every rank holds the state of every particle (and, unless the
+/// domain keeps only its own chunks' facets, [`Domain::keep_own_chunks`], every facet); a force
+/// evaluation evaluates only the chunks the rank owns, then calls [`ChunkExchange::exchange`] (a
 /// collective call: every rank makes it at the same point of the same step), which fills in the
 /// other chunks' slot forces and energy partials from their owners; the per-particle sums that
 /// follow are then the single-process sums, in the single-process order.

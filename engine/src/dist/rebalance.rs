@@ -454,6 +454,7 @@ mod tests {
                 chunks_moved: 1,
                 last_imbalance: 0.5,
                 max_imbalance: 0.5,
+                move_seconds: 0.0,
             }
         );
     }
