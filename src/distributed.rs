@@ -14,8 +14,11 @@
 //! law with a volumetric stress, their facets' A ℓ t_V). The facets are not: once partitioned,
 //! each rank keeps the facets (geometry, history, tractions, slot numbers) of its own chunks
 //! only (`Domain::keep_own_chunks`) and the model's copy is dropped once the outputs are open
-//! (`RunOptions::release_model_facets`), so after set-up a rank's memory for facets is its
-//! share; set-up itself still builds the whole model and domains on every rank.
+//! (`RunOptions::release_model_facets`), so after set-up a rank's memory for facets is mostly
+//! its share (8 bytes of ids per facet, the slot buffers and, for a law with a volumetric
+//! stress, the A ℓ t_V of every facet stay whole); set-up itself still builds the whole
+//! model and domains on every rank, and a checkpoint builds the whole domain's facet state
+//! on every rank for a moment.
 //!
 //! Only a chunk's owner keeps its facets' material history and tractions current, and a rank
 //! computes the tet volumetric strains ε_V of only the tets its chunks' facets read
@@ -316,7 +319,7 @@ fn distribute(
     });
     if rank == 0 {
         eprintln!(
-            "distributed: rank 0 keeps the facets of its chunks: {stored} of {all} facets, {:.1} MB of facet data ({:.1} MB for the whole model)",
+            "distributed: rank 0 keeps the facets of its chunks: {stored} of {all} facets, {:.1} MB of facet data ({:.1} MB for the whole domains)",
             after as f64 / 1e6,
             before as f64 / 1e6
         );

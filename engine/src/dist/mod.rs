@@ -87,7 +87,9 @@ pub trait ChunkExchange: Send + Sync {
     }
 
     /// A collective: for each of `moves` (the same list on every rank), rank `from` sends its
-    /// values `data[spans[chunk]]` and rank `to` receives them. Returns the values this rank
+    /// values `data[spans[chunk]]` and rank `to` receives them. The spans' positions may
+    /// differ between ranks (each rank's are in its own `data`) but their lengths must agree:
+    /// a receiver sizes what it receives from its own. Returns the values this rank
     /// received, move after move in the order of `moves`. The default (no rebalancing) has
     /// nothing to move.
     fn send_chunks(&self, data: &[f64], spans: &[Range<usize>], moves: &[ChunkMove]) -> Vec<f64> {

@@ -292,17 +292,83 @@ pub(crate) struct ForceInput<'a> {
 /// only its own: [`crate::model::Domain::keep_own_chunks`]).
 pub(crate) const NOT_STORED: usize = usize::MAX;
 
-/// What one chunk evaluation of [`Assembly::range_forces`] writes: the chunk (in its range),
-/// its first facet in the stored arrays, and its slices of the outputs and scratch.
-struct ChunkWork<'a> {
-    c: usize,
-    first: usize,
+/// Chunks `c0..c1` of one material range in [`Assembly::range_forces`] with their slices of
+/// the outputs and scratch: the stored chunks' tractions and history (consecutive), every
+/// chunk's A ℓ t_V (when used), slot buffers and energy partial.
+struct ChunkSpan<'a> {
+    c0: usize,
+    c1: usize,
     sigma: &'a mut [[f64; 3]],
     history: &'a mut [f64],
     volumetric: &'a mut [f64],
     slot_u: &'a mut [f64],
     slot_f: &'a mut [f64],
-    energy: &'a mut f64,
+    energy: &'a mut [f64],
+}
+
+/// What [`ChunkSpan::split`] needs of the range: facets per chunk, the range's facets, the
+/// chunks' stored positions and the stored range's end, history values per facet, slot
+/// values per chunk, whether A ℓ t_V is written.
+struct RangeLayout<'a> {
+    chunk: usize,
+    facets: usize,
+    at: &'a [usize],
+    end: usize,
+    h: usize,
+    stride: usize,
+    volumetric: bool,
+}
+
+impl RangeLayout<'_> {
+    /// The stored position of the first stored chunk from `k` on (the stored range's end if
+    /// none).
+    fn stored_from(&self, k: usize) -> usize {
+        self.at[k..]
+            .iter()
+            .copied()
+            .find(|&a| a != NOT_STORED)
+            .unwrap_or(self.end)
+    }
+}
+
+impl<'a> ChunkSpan<'a> {
+    /// Chunks `c0..mid` and `mid..c1`.
+    fn split(self, mid: usize, l: &RangeLayout<'_>) -> (ChunkSpan<'a>, ChunkSpan<'a>) {
+        let stored = l.stored_from(mid) - l.stored_from(self.c0);
+        let (s0, s1) = self.sigma.split_at_mut(stored);
+        let (h0, h1) = self.history.split_at_mut(stored * l.h);
+        let tv = if l.volumetric {
+            (mid - self.c0) * l.chunk
+        } else {
+            0
+        };
+        let (v0, v1) = self.volumetric.split_at_mut(tv);
+        let (u0, u1) = self.slot_u.split_at_mut((mid - self.c0) * l.stride);
+        let (f0, f1) = self.slot_f.split_at_mut((mid - self.c0) * l.stride);
+        let (e0, e1) = self.energy.split_at_mut(mid - self.c0);
+        (
+            ChunkSpan {
+                c0: self.c0,
+                c1: mid,
+                sigma: s0,
+                history: h0,
+                volumetric: v0,
+                slot_u: u0,
+                slot_f: f0,
+                energy: e0,
+            },
+            ChunkSpan {
+                c0: mid,
+                c1: self.c1,
+                sigma: s1,
+                history: h1,
+                volumetric: v1,
+                slot_u: u1,
+                slot_f: f1,
+                energy: e1,
+            },
+        )
+    }
 }
 
 impl Assembly {
@@ -310,18 +376,20 @@ impl Assembly {
     /// law `mat`, in domain facet numbers): every chunk this process evaluates gathers its
     /// slots' DOFs and runs the fused kernel, which writes the chunk's `sigma` and `history`,
     /// A ℓ t_V into `volumetric` (one per facet of the range, domain order, for a law with a
-    /// volumetric stress; else empty) and the chunk's slot forces.
+    /// volumetric stress; else empty) and the chunk's slot forces. Allocates nothing.
     ///
     /// `at` holds, per chunk of the range, the position of its first facet in the stored
-    /// arrays (`input.facets`, the slot numbers; [`NOT_STORED`] for a chunk not stored here);
-    /// `sigma` and `history` are the range's stored facets' values, the stored chunks one
-    /// after the other in chunk order (on one process: the whole range).
+    /// arrays (`input.facets`, the slot numbers; [`NOT_STORED`] for a chunk not stored here,
+    /// which this process must not evaluate); `sigma` and `history` are the range's stored
+    /// facets' values, the stored chunks one after the other in chunk order (on one process:
+    /// the whole range), starting at stored position `first`.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn range_forces(
         &mut self,
         index: usize,
         range: &MaterialRange,
         at: &[usize],
+        first: usize,
         mat: &dyn MaterialKernel,
         input: &ForceInput<'_>,
         sigma: &mut [[f64; 3]],
@@ -352,55 +420,41 @@ impl Assembly {
             !used || volumetric.len() == range.end - range.start,
             "one A l t_V per facet"
         );
-        // Cut the outputs into the chunks' slices, in chunk order: the stored chunks' values
-        // are consecutive in `sigma` and `history`, every chunk's in the scratch buffers.
-        let mut work = Vec::with_capacity(rc.chunks);
-        let (mut sigma, mut history, mut volumetric) = (sigma, history, volumetric);
-        let mut su = &mut slot_u[span.clone()];
-        let mut sf = &mut slot_f[span];
-        let mut next = at.iter().copied().find(|&a| a != NOT_STORED);
-        for (c, e) in energy.iter_mut().enumerate() {
-            let len = chunk.min(range.end - range.start - c * chunk);
-            let (su_c, rest) = std::mem::take(&mut su).split_at_mut(stride);
-            su = rest;
-            let (sf_c, rest) = std::mem::take(&mut sf).split_at_mut(stride);
-            sf = rest;
-            let tv_c = if used {
-                let (tv_c, rest) = std::mem::take(&mut volumetric).split_at_mut(len);
-                volumetric = rest;
-                tv_c
-            } else {
-                &mut []
-            };
-            if at[c] == NOT_STORED {
-                continue;
-            }
-            debug_assert_eq!(Some(at[c]), next, "stored chunks are consecutive");
-            next = Some(at[c] + len);
-            let (s_c, rest) = std::mem::take(&mut sigma).split_at_mut(len);
-            sigma = rest;
-            let (h_c, rest) = std::mem::take(&mut history).split_at_mut(len * h);
-            history = rest;
-            if input.owner.is_some_and(|x| !x.owns(rc.first_chunk + c)) {
-                continue;
-            }
-            work.push(ChunkWork {
-                c,
-                first: at[c],
-                sigma: s_c,
-                history: h_c,
-                volumetric: tv_c,
-                slot_u: su_c,
-                slot_f: sf_c,
-                energy: e,
-            });
-        }
+        let layout = RangeLayout {
+            chunk,
+            facets: range.end - range.start,
+            at,
+            end: first + sigma.len(),
+            h,
+            stride,
+            volumetric: used,
+        };
+        assert_eq!(
+            history.len(),
+            h * sigma.len(),
+            "history of the stored facets"
+        );
         // A distributed run that rebalances times every chunk it evaluates.
         let timer = input.owner.and_then(|x| x.owners()).filter(|o| o.timing());
-        let run = |w: ChunkWork<'_>| {
+        // Chunk `w.c0` alone.
+        let run = |w: ChunkSpan<'_>| {
+            let c = w.c0;
+            let n = chunk.min(layout.facets - c * chunk);
+            let evaluated = input.owner.is_none_or(|x| x.owns(rc.first_chunk + c));
+            if at[c] == NOT_STORED {
+                assert!(
+                    !evaluated,
+                    "chunk {} is evaluated here but not stored",
+                    rc.first_chunk + c
+                );
+                return;
+            }
+            if !evaluated {
+                return;
+            }
+            debug_assert_eq!(w.sigma.len(), n, "a stored chunk's facets");
             let clock = timer.map(|_| std::time::Instant::now());
-            let (c, a) = (w.c, w.first);
-            let b = a + w.sigma.len();
+            let (a, b) = (at[c], at[c] + n);
             let used = chunk_slots[rc.first_chunk + c] as usize;
             let at = rc.slot_base + c * rc.pad;
             let su = &mut w.slot_u[..used * ndof];
@@ -411,7 +465,7 @@ impl Assembly {
             } else {
                 gather_slots::<3>(su, sf, sp, u);
             }
-            let chunk = Chunk {
+            let work = Chunk {
                 facets: input.facets.slice(a, b),
                 slots: &slots[a..b],
                 u: su,
@@ -419,22 +473,50 @@ impl Assembly {
                 dt: input.dt,
             };
             mat.update_chunk(
-                &chunk,
+                &work,
                 ndof,
                 w.history,
                 w.sigma,
                 w.volumetric,
                 sf,
-                want_energy.then_some(w.energy),
+                want_energy.then_some(&mut w.energy[0]),
             );
             if let (Some(o), Some(t)) = (timer, clock) {
                 o.add_time(rc.first_chunk + c, t.elapsed().as_nanos() as u64);
             }
         };
+        let all = ChunkSpan {
+            c0: 0,
+            c1: rc.chunks,
+            sigma,
+            history,
+            volumetric,
+            slot_u: &mut slot_u[span.clone()],
+            slot_f: &mut slot_f[span],
+            energy,
+        };
         if input.parallel {
-            work.into_par_iter().for_each(run);
+            // Halves on the pool down to single chunks (the same chunks, the same bits).
+            fn halves(w: ChunkSpan<'_>, l: &RangeLayout<'_>, run: &(dyn Fn(ChunkSpan<'_>) + Sync)) {
+                if w.c1 - w.c0 <= 1 {
+                    if w.c1 > w.c0 {
+                        run(w);
+                    }
+                    return;
+                }
+                let mid = w.c0 + (w.c1 - w.c0) / 2;
+                let (a, b) = w.split(mid, l);
+                rayon::join(|| halves(a, l, run), || halves(b, l, run));
+            }
+            halves(all, &layout, &run);
         } else {
-            work.into_iter().for_each(run);
+            let mut rest = all;
+            while rest.c1 > rest.c0 {
+                let mid = rest.c0 + 1;
+                let (one, r) = rest.split(mid, &layout);
+                run(one);
+                rest = r;
+            }
         }
     }
 

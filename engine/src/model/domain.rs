@@ -40,7 +40,10 @@ pub struct Domain {
     /// the other in chunk order). `sigma`, `history` and the assembly's slot numbers follow
     /// the same order.
     pub facets: FacetSet,
-    /// Material ranges of the domain's facets (domain order; [`Domain::n_facets`] in all).
+    /// Material ranges of the domain's facets (domain order; [`Domain::n_facets`] in all): their
+    /// `start`, `end` and `history_offset` are those of the whole domain (and of a
+    /// checkpoint), which are positions in `facets`, `sigma` and `history` only while every
+    /// chunk is stored.
     pub ranges: Vec<MaterialRange>,
     /// Where each chunk's facets are stored.
     store: Store,
@@ -108,7 +111,9 @@ struct Store {
     model_id: Vec<u32>,
     /// See `model_id`.
     tet: Vec<u32>,
-    /// Whether some chunks are not stored (`model_id`, `tet` then hold every facet's).
+    /// Whether the domain went through [`Domain::keep_own_chunks`]: `model_id` and `tet` then
+    /// hold every facet's, and the chunks stored are those of [`Domain::stored_chunks`] (all
+    /// of them on a rank that owns every chunk).
     partial: bool,
 }
 
@@ -305,7 +310,7 @@ impl Domain {
 
     /// In a distributed run ([`Domain::set_exchange`]): the tets whose volumetric strain ε_V
     /// this rank computes at each force evaluation, ascending, each once — every tet that a
-    /// facet of a chunk this rank owns reads (`facets.tet`), and when the run rebalances
+    /// facet of a chunk this rank owns reads ([`Domain::facet_tets`]), and when the run rebalances
     /// ([`crate::dist::ChunkExchange::owners`]) also those of its snapshot pieces' chunks.
     /// `None` for a single process, which computes every tet's.
     pub fn needed_tets(&self) -> Option<&[u32]> {
@@ -413,8 +418,9 @@ impl Domain {
                 &mut []
             };
             let at = &self.store.at[chunks];
-            self.assembly
-                .range_forces(index, r, at, mat, &input, sigma, history, tv, energy, want);
+            self.assembly.range_forces(
+                index, r, at, l.start, mat, &input, sigma, history, tv, energy, want,
+            );
         }
         self.energy_fresh = want;
         if let Some(s) = self.share.get() {
@@ -433,9 +439,11 @@ impl Domain {
     /// where no stepper holds a saved copy of the facet state it would later restore). In a
     /// distributed run that rebalances ([`crate::dist::rebalance`]): if new chunk owners were
     /// decided at an exchange of the last macro step, move the material history and tractions
-    /// of the chunks that change hands from their old owners to the new ones (a collective
-    /// every rank joins between the same two macro steps: the decision is the same on every
-    /// rank), switch to the new owners and list this rank's needed tets again; then count the
+    /// of the chunks that change hands from their old owners to the new ones, with their
+    /// facets when the new owner does not hold them (a collective every rank joins between
+    /// the same two macro steps: the decision is the same on every rank), switch to the new
+    /// owners, rebuild the stored facets in place (a rank that keeps only its own chunks':
+    /// [`Domain::keep_own_chunks`]) and list this rank's needed tets again; then count the
     /// macro step ([`crate::dist::Owners::macro_step`]). Nothing otherwise (an atomic load or
     /// two; nothing at all on one process).
     pub fn between_macro_steps(&mut self) {
@@ -669,9 +677,10 @@ impl Domain {
 
     /// On a rank of a distributed run ([`Domain::set_exchange`]): drop the facets (geometry,
     /// material history, tractions, slot numbers) of the chunks this rank neither evaluates
-    /// nor shows in its snapshot pieces, so that its memory for facets is its share of the
-    /// domain's. Their ids (model facet and tet, 8 bytes per facet) stay, and so do the
-    /// per-particle arrays. When the run rebalances, a chunk that moves here later brings its
+    /// nor shows in its snapshot pieces, so that its memory for facets is mostly its share of
+    /// the domain's: the ids of every facet (model facet and tet, 8 bytes per facet), the slot
+    /// buffers of every chunk, the A ℓ t_V of every facet (laws with a volumetric stress) and
+    /// the per-particle arrays stay whole. When the run rebalances, a chunk that moves here later brings its
     /// facets along ([`Domain::between_macro_steps`]). The results are the same bits. Nothing
     /// on a domain without an exchange.
     pub fn keep_own_chunks(&mut self) {
@@ -807,7 +816,9 @@ impl Domain {
         })
     }
 
-    /// Per chunk (chunk order): its facets' values in [`Domain::sigma`] seen as a flat array
+    /// Per chunk (chunk order): its facets' values in the tractions of the whole domain seen as
+    /// a flat array (a checkpoint's layout; that of [`Domain::sigma`] while every chunk is
+    /// stored)
     /// (3 per facet).
     fn chunk_sigma_spans(&self) -> Vec<Range<usize>> {
         self.chunk_spans(|_, a, b| 3 * a..3 * b)
@@ -1226,9 +1237,10 @@ struct ReceivedState {
     sigma: Vec<f64>,
     /// Facets received ([`ROW_LEN`] values each), move after move, when asked for.
     rows: Vec<f64>,
-    /// Per chunk: its span in [`Domain::history`].
+    /// Per chunk: its span in the sender's stored [`Domain::history`] (for a chunk not stored
+    /// here a span of its length at 0: only lengths agree between ranks).
     history_spans: Vec<Range<usize>>,
-    /// Per chunk: its span in [`Domain::sigma`] seen flat.
+    /// Per chunk: its span in the sender's stored [`Domain::sigma`] seen flat (as above).
     sigma_spans: Vec<Range<usize>>,
 }
 
@@ -1509,7 +1521,9 @@ fn initial_velocities(model: &Model, numbering: &Numbering) -> Vec<(usize, f64)>
 }
 
 /// A copy with the same geometry, state (history, tractions) and counters: what a program
-/// examines without touching the running domain (the bench replays a run's state on one).
+/// examines without touching the running domain (the bench replays a run's state on one). A
+/// copy takes part in no distributed run: a copy of a rank's domain that keeps only its own
+/// chunks ([`Domain::keep_own_chunks`]) refuses to evaluate the chunks it does not store.
 impl Clone for Domain {
     fn clone(&self) -> Domain {
         use std::sync::atomic::Ordering;

@@ -205,6 +205,7 @@ pub struct MaterialRange {
     pub start: usize,
     /// One past the last facet.
     pub end: usize,
-    /// Offset of the range's history in the history array.
+    /// Offset of the range's history in the history array (of the whole domain, for a
+    /// domain's [`crate::model::Domain::ranges`]).
     pub history_offset: usize,
 }

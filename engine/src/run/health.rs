@@ -192,9 +192,9 @@ impl Health {
 }
 
 /// Where the first NaN or infinity is: particle, part and first non-finite traction (on a
-/// rank of a distributed run among the tractions current there, those of its chunks: the
-/// others hold their last values from this rank or a move, finite, so a facet of another
-/// rank's chunk is not named and never a wrong one).
+/// rank of a distributed run among the tractions it stores, those of its chunks and of its
+/// snapshot pieces: the latter hold their last values from this rank or a move, finite, so a
+/// facet of another rank's chunk is not named and never a wrong one).
 fn nonfinite_message(step: u64, t: f64, parts: &[Part<'_>]) -> String {
     let at = match find_nonfinite(parts) {
         Some((p, name)) => format!("at particle {p} (subdomain {name})"),
