@@ -625,7 +625,7 @@ fn advance(
     for n in 0..steps {
         // As the run loop does between macro steps: chunks decided to move, move.
         prep.stepper
-            .each_domain_mut(&mut |d| d.between_macro_steps());
+            .each_domain_mut(&mut |d| d.between_macro_steps((steps - n) as u64));
         for p in prep.stepper.parts() {
             p.domain.want_stored_energy(n % 2 == 1 || n + 1 == steps);
         }

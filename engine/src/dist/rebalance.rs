@@ -36,6 +36,13 @@ pub struct Rebalance {
     /// which the chunks are re-cut; the new cut is taken only if it lowers the measured
     /// imbalance by at least half of this.
     pub threshold: f64,
+    /// What moving a chunk to another rank costs, in evaluations of that chunk [-]: a new cut
+    /// is taken only if the time it saves over the rest of the run (the slowest rank's
+    /// measured time per force evaluation, before and after, times the evaluations left)
+    /// exceeds the cost of its moves on the rank that moves the most. Measured on the
+    /// 10⁵-particle LDPM box of the MPI benchmark: 0.7–1 µs per DamageLattice facet moved
+    /// (state and facets) against about 35 ns per evaluation, 20–30 evaluations.
+    pub move_cost: f64,
     /// Testing: ignore the times and give every chunk to the next rank at every decision
     /// (every chunk moves: the migration's worst case).
     #[doc(hidden)]
@@ -47,6 +54,7 @@ impl Default for Rebalance {
         Rebalance {
             every: 0,
             threshold: 0.05,
+            move_cost: 30.0,
             rotate: false,
         }
     }
@@ -109,6 +117,13 @@ pub struct Owners {
     over: AtomicBool,
     /// Whether `pending` holds owners not yet committed.
     has_pending: AtomicBool,
+    /// Force exchanges so far ([`Owners::due`] is asked at every one).
+    exchanges: AtomicU64,
+    /// Macro steps and exchanges at the last decision.
+    at_decision: Mutex<(u64, u64)>,
+    /// Macro steps left in the run ([`Owners::set_steps_left`]; `u64::MAX`: not known, and
+    /// every cut that lowers the imbalance enough pays off).
+    steps_left: AtomicU64,
     /// The owners decided and not yet committed.
     pending: Mutex<Option<Vec<u32>>>,
     /// What was done.
@@ -142,6 +157,9 @@ impl Owners {
             armed: AtomicBool::new(false),
             over: AtomicBool::new(false),
             has_pending: AtomicBool::new(false),
+            exchanges: AtomicU64::new(0),
+            at_decision: Mutex::new((0, 0)),
+            steps_left: AtomicU64::new(u64::MAX),
             pending: Mutex::new(None),
             stats: Mutex::new(RebalanceStats::default()),
         }
@@ -211,7 +229,53 @@ impl Owners {
     /// Called at every force exchange (on every rank alike): whether this one carries the
     /// chunk times for a decision (the first after every [`Rebalance::every`] macro steps).
     pub fn due(&self) -> bool {
+        self.exchanges.fetch_add(1, Ordering::Relaxed);
         self.armed.swap(false, Ordering::Relaxed)
+    }
+
+    /// Tell the owners how many macro steps the run has left (the run loop, between macro
+    /// steps, on every rank alike): what a new cut may save is counted over them.
+    pub fn set_steps_left(&self, macro_steps: u64) {
+        self.steps_left.store(macro_steps, Ordering::Relaxed);
+    }
+
+    /// Whether owners `new` save more time than moving to them from `current` costs, by the
+    /// chunk times `nanos` of one evaluation: the slowest rank's time falls by ΔT per force
+    /// evaluation, over the evaluations left (the macro steps left times the exchanges per
+    /// macro step since the last decision), against [`Rebalance::move_cost`] evaluations of
+    /// every chunk that leaves or reaches the rank that moves the most. Always when the steps
+    /// left are not known.
+    fn pays_off(&self, current: &[u32], new: &[u32], nanos: &[u64]) -> bool {
+        let left = self.steps_left.load(Ordering::Relaxed);
+        if left == u64::MAX {
+            return true;
+        }
+        let slowest = |owner: &[u32]| {
+            let mut t = vec![0u128; self.ranks];
+            for (&o, &n) in owner.iter().zip(nanos) {
+                t[o as usize] += u128::from(n);
+            }
+            t.into_iter().max().unwrap_or(0)
+        };
+        let gain = slowest(current).saturating_sub(slowest(new)) as f64;
+        let (steps, exchanges) = (
+            self.steps.load(Ordering::Relaxed),
+            self.exchanges.load(Ordering::Relaxed),
+        );
+        let (s0, x0) = *self.at_decision.lock().unwrap_or_else(|e| e.into_inner());
+        let per_step = if steps > s0 {
+            exchanges.saturating_sub(x0) as f64 / (steps - s0) as f64
+        } else {
+            1.0
+        };
+        let mut moving = vec![0u128; self.ranks];
+        for m in moves(current, new) {
+            let n = u128::from(nanos[m.chunk as usize]);
+            moving[m.from as usize] += n;
+            moving[m.to as usize] += n;
+        }
+        let cost = self.params.move_cost * moving.into_iter().max().unwrap_or(0) as f64;
+        gain * left as f64 * per_step > cost
     }
 
     /// The times [ns] of this rank's chunks (ascending chunks): each one's shortest
@@ -257,11 +321,19 @@ impl Owners {
             // only an imbalance measured at two decisions in a row re-cuts.
             let over = now > self.params.threshold;
             let before = self.over.swap(over, Ordering::Relaxed);
-            if !over || !before || then > now - 0.5 * self.params.threshold {
+            if !over
+                || !before
+                || then > now - 0.5 * self.params.threshold
+                || !self.pays_off(&current, &new, nanos)
+            {
                 new.clone_from(&current);
             }
             new
         };
+        *self.at_decision.lock().unwrap_or_else(|e| e.into_inner()) = (
+            self.steps.load(Ordering::Relaxed),
+            self.exchanges.load(Ordering::Relaxed),
+        );
         {
             let mut s = self.stats.lock().unwrap_or_else(|e| e.into_inner());
             s.decisions += 1;
@@ -409,8 +481,44 @@ mod tests {
     const ON: Rebalance = Rebalance {
         every: 2,
         threshold: 0.05,
+        move_cost: 30.0,
         rotate: false,
     };
+
+    #[test]
+    fn a_cut_that_saves_less_than_its_moves_cost_is_kept() {
+        // As below: the cut takes the slowest rank from 120 to 90 per evaluation and moves
+        // chunk 4 (30 per evaluation) from rank 1 to rank 0: 30 × 30 = 900 to move.
+        let o = owners(&[0, 0, 0, 0, 1, 1, 1, 1], 2, ON);
+        let t = [10, 10, 10, 10, 30, 30, 30, 30];
+        // Macro steps of two force exchanges each.
+        let steps = |n: usize| {
+            for _ in 0..n {
+                o.macro_step();
+                o.due();
+                o.due();
+            }
+        };
+        steps(2);
+        o.set_steps_left(15);
+        o.decide(&t);
+        steps(2);
+        o.decide(&t);
+        assert!(
+            !o.has_pending(),
+            "15 steps left x 2 evaluations x 30 saved = 900, not more than 900: kept"
+        );
+        steps(2);
+        o.set_steps_left(16);
+        o.decide(&t);
+        assert!(o.has_pending(), "16 x 2 x 30 = 960 saved: taken");
+        // Not known: every cut that lowers the imbalance enough.
+        let o = owners(&[0, 0, 0, 0, 1, 1, 1, 1], 2, ON);
+        o.set_steps_left(u64::MAX);
+        o.decide(&t);
+        o.decide(&t);
+        assert!(o.has_pending());
+    }
 
     #[test]
     fn a_slow_half_gives_chunks_to_the_fast_half() {

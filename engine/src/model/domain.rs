@@ -444,15 +444,18 @@ impl Domain {
     /// the same two macro steps: the decision is the same on every rank), switch to the new
     /// owners, rebuild the stored facets in place (a rank that keeps only its own chunks':
     /// [`Domain::keep_own_chunks`]) and list this rank's needed tets again; then count the
-    /// macro step ([`crate::dist::Owners::macro_step`]). Nothing otherwise (an atomic load or
+    /// macro step ([`crate::dist::Owners::macro_step`]), with `macro_steps_left` the macro
+    /// steps the run has left (what a new cut may save is counted over them:
+    /// [`crate::dist::Rebalance::move_cost`]; `u64::MAX` if not known). Nothing otherwise (an atomic load or
     /// two; nothing at all on one process).
-    pub fn between_macro_steps(&mut self) {
+    pub fn between_macro_steps(&mut self, macro_steps_left: u64) {
         let Some(x) = self.share.get().map(|s| s.exchange.clone()) else {
             return;
         };
         let Some(o) = x.owners() else {
             return;
         };
+        o.set_steps_left(macro_steps_left);
         o.macro_step();
         if !o.has_pending() {
             return;

@@ -659,7 +659,8 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         }
         // A distributed run's chunks decided to move at the last step move now, and the
         // macro steps between decisions are counted (collective).
-        stepper.each_domain_mut(&mut |d| d.between_macro_steps());
+        let left = n_steps.saturating_sub(step);
+        stepper.each_domain_mut(&mut |d| d.between_macro_steps(left));
         // A step whose state is recorded computes its stored energy with its forces.
         for p in stepper.parts().iter() {
             p.domain.want_stored_energy(scheduled(step + 1));
