@@ -77,8 +77,9 @@ pub enum Cmd {
         /// A distributed run (mpirun, feature `mpi`): every this many macro steps the ranks
         /// compare the measured times of their assembly chunks; when the imbalance was above
         /// 5 % at two such decisions in a row and a new cut (bisection of each part's chunks
-        /// by their times) lowers it by 2.5 points, chunks move between ranks (the results
-        /// stay the same bits). 0: never. Ignored by a one-process run.
+        /// by their times) lowers it by 2.5 points and saves, over the macro steps left, more
+        /// than moving costs (about 30 evaluations of a moved chunk), chunks move between ranks
+        /// (the results stay the same bits). 0: never. Ignored by a one-process run.
         #[arg(long, value_name = "STEPS", default_value_t = 5)]
         rebalance_every: u64,
     },
