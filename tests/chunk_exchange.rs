@@ -536,13 +536,15 @@ impl ChunkExchange for ThreadRank {
 /// A scene of tests/data/mpi with its exchanges set as a distributed run sets them on `rank`
 /// of `ranks` (the same partition: `dist::partition` of every part's chunks, weighted by
 /// evaluations per coarse step); `boards` one per part, shared by the ranks. Also per part,
-/// per chunk: whether the rank owns it.
+/// per chunk: whether the rank owns it. With `keep_own`, each rank keeps only its own chunks'
+/// facets, as a distributed run does (`Domain::keep_own_chunks`); without, every facet.
 fn rank_of(
     text: &str,
     rank: usize,
     ranks: usize,
     boards: &[Arc<Board>],
     rotate_every: Option<u64>,
+    keep_own: bool,
 ) -> (ldpm_engine::run::Prepared, Vec<Vec<bool>>) {
     let prep = common::prepared(text);
     let d;
@@ -563,9 +565,10 @@ fn rank_of(
             assert!(p.domain.set_exchange(Arc::new(x)).is_ok());
         }
     }
-    // As a distributed run does: each rank keeps its own chunks' facets only.
     let mut prep = prep;
-    prep.stepper.each_domain_mut(&mut |d| d.keep_own_chunks());
+    if keep_own {
+        prep.stepper.each_domain_mut(&mut |d| d.keep_own_chunks());
+    }
     let mine = d
         .chunk_owner
         .iter()
@@ -714,7 +717,7 @@ fn ranks_compute_the_volumetric_strains_of_their_tets_only_with_the_one_process_
             let boards: Vec<Arc<Board>> =
                 (0..nparts).map(|_| Arc::new(Board::new(ranks))).collect();
             let outcomes: Vec<Outcome> = play_ranks(ranks, |rank| {
-                let (mut prep, mine) = rank_of(text, rank, ranks, &boards, None);
+                let (mut prep, mine) = rank_of(text, rank, ranks, &boards, None, true);
                 advance(&mut prep, Some(&mine), STEPS)
             });
             let mut skipped = 0;
@@ -796,11 +799,13 @@ fn chunks_moved_between_ranks_between_steps_keep_the_one_process_bits() {
     ] {
         let reference = advance(&mut common::prepared(text), None, STEPS);
         let nparts = reference.parts.len();
-        for ranks in [2usize, 3] {
+        // Ranks that keep only their chunks' facets (a distributed run), and ranks that keep
+        // every facet and move only the state.
+        for (ranks, keep_own) in [(2usize, true), (3, true), (2, false), (3, false)] {
             let boards: Vec<Arc<Board>> =
                 (0..nparts).map(|_| Arc::new(Board::new(ranks))).collect();
             let outcomes: Vec<(Outcome, Vec<Vec<bool>>, Vec<u64>)> = play_ranks(ranks, |rank| {
-                let (mut prep, mine) = rank_of(text, rank, ranks, &boards, Some(4));
+                let (mut prep, mine) = rank_of(text, rank, ranks, &boards, Some(4), keep_own);
                 let o = advance(&mut prep, Some(&mine), STEPS);
                 let moved = prep
                     .stepper
@@ -815,12 +820,15 @@ fn chunks_moved_between_ranks_between_steps_keep_the_one_process_bits() {
             });
             for (rank, (o, piece, moved)) in outcomes.iter().enumerate() {
                 for (k, (p, r)) in o.parts.iter().zip(&reference.parts).enumerate() {
-                    let what = format!("{name}, rank {rank} of {ranks}, part {k}");
+                    let what =
+                        format!("{name}, rank {rank} of {ranks}, part {k}, own only {keep_own}");
                     // 30 steps, a rotation every 4: 7 times every chunk.
                     assert_eq!(moved[k], 7 * piece[k].len() as u64, "{what}: chunks moved");
-                    // The rank holds the facets of the chunks it owns now and of its piece.
+                    // The rank holds the facets of the chunks it owns now and of its piece (or
+                    // every chunk's).
                     for (c, &s) in p.stored.iter().enumerate() {
-                        assert_eq!(s, p.owned[c] || piece[k][c], "{what}: chunk {c} stored");
+                        let held = !keep_own || p.owned[c] || piece[k][c];
+                        assert_eq!(s, held, "{what}: chunk {c} stored");
                     }
                     assert!(p.u == r.u && p.v == r.v, "{what}: u and v");
                     assert_eq!(p.energy, r.energy, "{what}: stored energy");
@@ -837,7 +845,7 @@ fn chunks_moved_between_ranks_between_steps_keep_the_one_process_bits() {
             }
             assert!(
                 outcomes[0].0.checkpoint == reference.checkpoint,
-                "{name}, {ranks} ranks: rank 0's checkpoint after the moves"
+                "{name}, {ranks} ranks, own only {keep_own}: rank 0's checkpoint after the moves"
             );
         }
     }

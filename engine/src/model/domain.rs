@@ -464,22 +464,12 @@ impl Domain {
         let moves = o.pending_moves();
         let rank = o.rank();
         let partial = self.store.partial;
-        // A rank that keeps only its chunks' facets receives a moved chunk's facets too.
+        // A rank that keeps only its chunks' facets receives a moved chunk's facets too; one
+        // that holds every chunk keeps them all and takes the moved chunks' state.
         let got = self.send_facet_state(x.as_ref(), &moves, partial);
         x.commit_moves();
-        if partial {
-            self.rebuild_store(&|c| keeps(x.as_ref(), c), Some((&moves, rank, &got)));
-        } else {
-            write_received(
-                &mut self.history,
-                &got.history_spans,
-                &moves,
-                rank,
-                &got.history,
-            );
-            let sigma = self.sigma.as_flattened_mut();
-            write_received(sigma, &got.sigma_spans, &moves, rank, &got.sigma);
-        }
+        let keep = |c| !partial || keeps(x.as_ref(), c);
+        self.rebuild_store(&keep, Some((&moves, rank, &got)));
         let share = self.rank_share(x.clone());
         if let Some(s) = self.share.get_mut() {
             *s = share;
@@ -492,9 +482,9 @@ impl Domain {
     /// The facet state (material history, tractions) of the chunks `moves` name, and with
     /// `with_rows` their facets ([`ROW_LEN`] values each), sent from each move's `from` rank
     /// to its `to` rank (two or three collectives,
-    /// [`crate::dist::ChunkExchange::send_chunks`]): what this rank received, with the spans
-    /// of every chunk's values in the stored history and tractions (a chunk not stored here:
-    /// a span of its length at 0, of which only the length is read).
+    /// [`crate::dist::ChunkExchange::send_chunks`], whose spans are those of the stored
+    /// history and tractions; a chunk not stored here has a span of its length at 0, of which
+    /// only the length is read): what this rank received ([`arrivals`] places it).
     fn send_facet_state(
         &self,
         x: &dyn crate::dist::ChunkExchange,
@@ -543,8 +533,6 @@ impl Domain {
             history: x.send_chunks(&self.history, &history_spans, moves),
             sigma: x.send_chunks(self.sigma.as_flattened(), &sigma_spans, moves),
             rows,
-            history_spans,
-            sigma_spans,
         }
     }
 
@@ -560,22 +548,10 @@ impl Domain {
         got: Option<(&[crate::dist::ChunkMove], u32, &ReceivedState)>,
     ) {
         let places = self.chunks();
-        // Per chunk that came here: where its values start in what was received (history
-        // values, traction values, facet rows).
-        let mut arrived: Vec<Option<[usize; 3]>> = vec![None; places.len()];
-        if let Some((moves, rank, _)) = got {
-            let mut pos = [0usize; 3];
-            for m in moves.iter().filter(|m| m.to == rank) {
-                let p = &places[m.chunk as usize];
-                arrived[m.chunk as usize] = Some(pos);
-                pos[0] += p.history.len();
-                pos[1] += 3 * p.facets.len();
-                // Its facets came only if this rank did not hold them (`send_facet_state`).
-                if p.stored.is_none() {
-                    pos[2] += p.facets.len();
-                }
-            }
-        }
+        let arrived = match got {
+            Some((moves, rank, g)) => arrivals(&places, moves, rank, g),
+            None => vec![None; places.len()],
+        };
         // Per kept chunk, in chunk order: where its facets and its state come from and go.
         let (mut facets_to, mut history_to, mut sigma_to) = (Vec::new(), Vec::new(), Vec::new());
         let mut at = vec![NOT_STORED; places.len()];
@@ -697,17 +673,7 @@ impl Domain {
         }
         self.rebuild_store(&|c| keeps(x.as_ref(), c), None);
         // Give the memory of the dropped chunks back.
-        let f = &mut self.facets;
-        f.i.shrink_to_fit();
-        f.j.shrink_to_fit();
-        f.tet.shrink_to_fit();
-        f.model_id.shrink_to_fit();
-        f.area.shrink_to_fit();
-        f.length.shrink_to_fit();
-        f.n.shrink_to_fit();
-        f.m.shrink_to_fit();
-        f.ri.shrink_to_fit();
-        f.rj.shrink_to_fit();
+        self.facets.shrink_to_fit();
         self.assembly.slots.shrink_to_fit();
         self.history.shrink_to_fit();
         self.sigma.shrink_to_fit();
@@ -1074,20 +1040,13 @@ impl Domain {
         let x = self.exchange();
         let owners = x.and_then(|x| x.owners());
         // Per chunk: where its state is, if another rank sent it (history, tractions).
-        let n_chunks = self.assembly.n_chunks();
-        let mut sent: Vec<Option<(usize, usize)>> = vec![None; n_chunks];
+        let mut sent = vec![None; self.assembly.n_chunks()];
         let mut got = None;
         if let (Some(x), Some(o)) = (x, owners) {
             let moves = o.piece_moves();
             if !moves.is_empty() {
                 let g = self.send_facet_state(x, &moves, false);
-                let (mut ah, mut as_) = (0, 0);
-                for m in moves.iter().filter(|m| m.to == o.rank()) {
-                    let c = m.chunk as usize;
-                    sent[c] = Some((ah, as_));
-                    ah += g.history_spans[c].len();
-                    as_ += g.sigma_spans[c].len();
-                }
+                sent = arrivals(&self.chunks(), &moves, o.rank(), &g);
                 got = Some(g);
             }
         }
@@ -1118,7 +1077,7 @@ impl Domain {
                     let b = a + o.len();
                     let ha = l.history_offset + h * (a - l.start);
                     let (hist, sig) = match (sent[cc], &got) {
-                        (Some((ph, ps)), Some(g)) => (
+                        (Some([ph, ps, _]), Some(g)) => (
                             &g.history[ph..ph + h * (b - a)],
                             &g.sigma[ps..ps + 3 * (b - a)],
                         ),
@@ -1211,7 +1170,7 @@ impl Place {
 
 /// Move the values of `places` (ascending `to`, disjoint) within `v` to their new
 /// positions, then make `v` `len` long; the places with nothing `from` keep whatever is
-/// there (the caller fills them). In place: first the values that move towards the start,
+/// there (the caller fills them). In place (a value that stays is not touched): first the values that move towards the start,
 /// in ascending order, then those that move towards the end, in descending order, so that no
 /// value is overwritten before it has moved (the new positions keep the order of the old).
 fn relocate<T: Copy + Default>(v: &mut Vec<T>, places: &[Place], len: usize) {
@@ -1219,7 +1178,7 @@ fn relocate<T: Copy + Default>(v: &mut Vec<T>, places: &[Place], len: usize) {
         v.resize(len, T::default());
     }
     for p in places {
-        if let Some(f) = p.from.filter(|&f| p.to <= f) {
+        if let Some(f) = p.from.filter(|&f| p.to < f) {
             v.copy_within(f..f + p.len, p.to);
         }
     }
@@ -1240,11 +1199,6 @@ struct ReceivedState {
     sigma: Vec<f64>,
     /// Facets received ([`ROW_LEN`] values each), move after move, when asked for.
     rows: Vec<f64>,
-    /// Per chunk: its span in the sender's stored [`Domain::history`] (for a chunk not stored
-    /// here a span of its length at 0: only lengths agree between ranks).
-    history_spans: Vec<Range<usize>>,
-    /// Per chunk: its span in the sender's stored [`Domain::sigma`] seen flat (as above).
-    sigma_spans: Vec<Range<usize>>,
 }
 
 /// Values per facet of a moved chunk's facets: the facet ([`FacetSet::encode_rows`]) and its
@@ -1257,23 +1211,33 @@ fn keeps(x: &dyn crate::dist::ChunkExchange, c: usize) -> bool {
     x.owns(c) || x.owners().is_some_and(|o| o.in_piece(c))
 }
 
-/// Write the values this rank received for the `moves` whose target it is (`got`, move after
-/// move, [`crate::dist::ChunkExchange::send_chunks`]) into their chunks' spans of `data`.
-fn write_received(
-    data: &mut [f64],
-    spans: &[Range<usize>],
+/// Per chunk of `places` that `moves` brought to `rank`: where its values start in what this
+/// rank received (`got`, move after move, [`crate::dist::ChunkExchange::send_chunks`]):
+/// history values, traction values, facet rows (rows only for a chunk it did not store:
+/// [`Domain::send_facet_state`]). Every value received belongs to one of them.
+fn arrivals(
+    places: &[ChunkPlace],
     moves: &[crate::dist::ChunkMove],
     rank: u32,
-    got: &[f64],
-) {
-    let mut at = 0;
+    got: &ReceivedState,
+) -> Vec<Option<[usize; 3]>> {
+    let mut arrived = vec![None; places.len()];
+    let mut pos = [0usize; 3];
     for m in moves.iter().filter(|m| m.to == rank) {
-        let span = spans[m.chunk as usize].clone();
-        let n = span.len();
-        data[span].copy_from_slice(&got[at..at + n]);
-        at += n;
+        let p = &places[m.chunk as usize];
+        arrived[m.chunk as usize] = Some(pos);
+        pos[0] += p.history.len();
+        pos[1] += 3 * p.facets.len();
+        if p.stored.is_none() {
+            pos[2] += p.facets.len();
+        }
     }
-    assert_eq!(at, got.len(), "every value received is written");
+    assert_eq!(
+        [pos[0], pos[1], ROW_LEN * pos[2]],
+        [got.history.len(), got.sigma.len(), got.rows.len()],
+        "every value received is placed"
+    );
+    arrived
 }
 
 /// The local numbering of a subset's particles: the model particles it uses, in ascending

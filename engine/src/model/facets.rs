@@ -111,6 +111,21 @@ impl FacetSet {
             model_id: Vec::with_capacity(n),
         }
     }
+    /// Give back the capacity of every array beyond its length.
+    pub(crate) fn shrink_to_fit(&mut self) {
+        self.i.shrink_to_fit();
+        self.j.shrink_to_fit();
+        self.n.shrink_to_fit();
+        self.m.shrink_to_fit();
+        self.area.shrink_to_fit();
+        self.length.shrink_to_fit();
+        self.ri.shrink_to_fit();
+        self.rj.shrink_to_fit();
+        self.centroid.shrink_to_fit();
+        self.tet.shrink_to_fit();
+        self.model_id.shrink_to_fit();
+    }
+
     /// Heap bytes held by the arrays.
     pub fn bytes(&self) -> usize {
         use std::mem::size_of;
