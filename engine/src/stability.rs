@@ -237,6 +237,17 @@ pub fn local_steps(d: &Domain) -> Vec<f64> {
         .collect()
 }
 
+/// Per *model* particle: the guaranteed stable step [s] of [`local_steps`] on the whole model
+/// (the smallest over the particle's DOFs; infinite for a particle no facet touches).
+pub fn particle_steps(model: &crate::model::Model) -> Vec<f64> {
+    let d = Domain::whole(model);
+    let mut out = vec![f64::INFINITY; model.n_particles()];
+    for (&p, s) in d.global.iter().zip(local_steps(&d)) {
+        out[p as usize] = s;
+    }
+    out
+}
+
 /// y = M^{-½} K M^{-½} x over free DOFs (elastic stiffness), with `sq` = M^{-½} per DOF.
 fn apply(d: &Domain, free: &[bool], sq: &[f64], x: &[f64], y: &mut [f64]) {
     y.fill(0.0);

@@ -26,8 +26,13 @@ pub struct ForceStats {
 pub struct Domain {
     /// DOFs per particle.
     pub ndof: usize,
-    /// Local particle → model particle.
+    /// Local particle → model particle. The local particles run along the Morton curve of
+    /// their reference positions (ties in model order), so a contiguous range of local
+    /// particles is a compact piece of the specimen; [`Domain::local_particle`] finds a model
+    /// particle.
     pub global: Vec<u32>,
+    /// The local particles in ascending model id ([`Domain::local_particle`]).
+    by_model: Vec<u32>,
     /// Reference positions of the local particles [m].
     pub x0: Vec<DVec3>,
     /// Lumped mass of every DOF [kg, kg·m²] (length ndof × particles).
@@ -233,6 +238,7 @@ impl Domain {
             loads: loaded_dofs(model, &numbering, share),
             initial_velocity: initial_velocities(model, &numbering),
             friction: friction_dofs(model, &numbering),
+            by_model: numbering.by_model(),
             global: numbering.global,
             share: std::sync::OnceLock::new(),
         }
@@ -360,6 +366,15 @@ impl Domain {
     pub fn n_particles(&self) -> usize {
         self.global.len()
     }
+
+    /// The local id of model particle `p`, if the domain holds it (a binary search).
+    pub fn local_particle(&self, p: u32) -> Option<usize> {
+        self.by_model
+            .binary_search_by_key(&p, |&l| self.global[l as usize])
+            .ok()
+            .map(|k| self.by_model[k] as usize)
+    }
+
     /// Number of DOFs.
     pub fn n_dofs(&self) -> usize {
         self.mass.len()
@@ -1240,8 +1255,8 @@ fn arrivals(
     arrived
 }
 
-/// The local numbering of a subset's particles: the model particles it uses, in ascending
-/// model id.
+/// The local numbering of a subset's particles: the model particles it uses, along the Morton
+/// curve of their reference positions.
 struct Numbering {
     /// DOFs per particle.
     ndof: usize,
@@ -1265,13 +1280,18 @@ impl Numbering {
         for &p in extra {
             used[p as usize] = true;
         }
+        // Along the Morton curve of the reference positions, in the cube around every model
+        // particle (the same keys in every domain of the model), ties in model order.
+        let cube = MortonCube::around(model.x0.iter().copied());
+        let mut order: Vec<(u64, u32)> = (0..np)
+            .filter(|&p| used[p])
+            .map(|p| (cube.key(model.x0[p]), p as u32))
+            .collect();
+        order.sort_unstable();
+        let global: Vec<u32> = order.iter().map(|&(_, p)| p).collect();
         let mut local = vec![u32::MAX; np];
-        let mut global = Vec::new();
-        for p in 0..np {
-            if used[p] {
-                local[p] = global.len() as u32;
-                global.push(p as u32);
-            }
+        for (l, &p) in global.iter().enumerate() {
+            local[p as usize] = l as u32;
         }
         Numbering {
             ndof: model.ndof(),
@@ -1279,6 +1299,11 @@ impl Numbering {
             local,
             global,
         }
+    }
+
+    /// The local particles in ascending model id.
+    fn by_model(&self) -> Vec<u32> {
+        self.local.iter().copied().filter(|&l| l != u32::MAX).collect()
     }
 
     /// Local id of model particle `p`, if the domain holds it.
@@ -1502,6 +1527,7 @@ impl Clone for Domain {
         Domain {
             ndof: self.ndof,
             global: self.global.clone(),
+            by_model: self.by_model.clone(),
             x0: self.x0.clone(),
             mass: self.mass.clone(),
             inv_mass: self.inv_mass.clone(),

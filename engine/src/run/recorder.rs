@@ -23,7 +23,7 @@ struct MonitorTap {
 }
 
 /// The (part, flat DOF) pairs of `particles`' DOF `dof`: every copy of a particle (one per
-/// part holding it; `global` is sorted by model id) when `all_copies` (reactions sum over
+/// part holding it) when `all_copies` (reactions sum over
 /// them), else the first.
 fn taps_of(
     parts: &[Part<'_>],
@@ -35,7 +35,7 @@ fn taps_of(
     let mut t = Vec::new();
     for &p in particles {
         for (pi, part) in parts.iter().enumerate() {
-            if let Ok(lp) = part.domain.global.binary_search(&p) {
+            if let Some(lp) = part.domain.local_particle(p) {
                 t.push((pi, lp * ndof + dof as usize));
                 if !all_copies {
                     break;

@@ -447,8 +447,7 @@ fn bulk_omega2(d: &Domain, rows: &[f64], skip: &[bool]) -> f64 {
 }
 
 fn local_of(d: &Domain, p: u32) -> usize {
-    d.global
-        .binary_search(&p)
+    d.local_particle(p)
         .expect("interface particle in both domains")
 }
 

@@ -367,8 +367,7 @@ pub struct PrakashHjelmstadStepper {
 }
 
 fn local_of(d: &Domain, p: u32) -> usize {
-    d.global
-        .binary_search(&p)
+    d.local_particle(p)
         .expect("interface particle in both domains")
 }
 

@@ -21,7 +21,7 @@
 //! splitter here runs it before returning.
 
 use ldpm_engine::mesh::NO_TET;
-use ldpm_engine::model::{Domain, Model};
+use ldpm_engine::model::Model;
 use ldpm_engine::plan::{Level, SplitContext, SplitPlan, SubdomainSplitter, MAX_LEVELS};
 use ldpm_engine::sets::Selector;
 use ldpm_engine::stability;
@@ -308,8 +308,7 @@ impl ByStableStep {
         let threshold = self
             .threshold
             .ok_or("the two-level mode of ByStableStep needs a threshold")?;
-        let whole = Domain::whole(model);
-        let steps = stability::local_steps(&whole);
+        let steps = stability::particle_steps(model);
         let f = &model.facets;
         let in_s: Vec<bool> = (0..f.len())
             .map(|k| steps[f.i[k] as usize].min(steps[f.j[k] as usize]) < threshold)
@@ -343,7 +342,7 @@ impl ByStableStep {
     /// Automatic levels for the finest step `dt` [s] (not > 0 or not finite: safety × the
     /// smallest local step of a particle with facets); see the type's docs.
     pub fn split_auto(&self, model: &Model, dt: f64) -> Result<AutoLevels, String> {
-        let local = stability::local_steps(&Domain::whole(model));
+        let local = stability::particle_steps(model);
         let f = &model.facets;
         let nf = f.len();
         let safety = self.safety;
@@ -710,7 +709,7 @@ impl SubdomainSplitter for Zones {
             stable_steps: vec![f64::NAN; n_levels],
         };
         let levels = validate(model, &plan)?;
-        let steps = stability::local_steps(&Domain::whole(model));
+        let steps = stability::particle_steps(model);
         plan.stable_steps = levels.iter().map(|l| bulk_step(l, &steps)).collect();
         Ok(plan)
     }

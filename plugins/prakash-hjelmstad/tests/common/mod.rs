@@ -93,7 +93,7 @@ impl Build for CentralDifference {
 /// Where a model DOF lives: (part, flat DOF) of its first copy.
 pub fn locate(parts: &[Part<'_>], model: &Model, particle: u32, dof: usize) -> (usize, usize) {
     for (pi, p) in parts.iter().enumerate() {
-        if let Ok(lp) = p.domain.global.binary_search(&particle) {
+        if let Some(lp) = p.domain.local_particle(particle) {
             return (pi, lp * model.ndof() + dof);
         }
     }
@@ -119,7 +119,7 @@ pub fn reaction(parts: &[Part<'_>], model: &Model, particles: &[u32], dof: usize
     let mut r = 0.0;
     for p in parts {
         for &q in particles {
-            if let Ok(lp) = p.domain.global.binary_search(&q) {
+            if let Some(lp) = p.domain.local_particle(q) {
                 r += p.state.reaction[lp * n + dof];
             }
         }
