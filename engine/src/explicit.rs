@@ -358,6 +358,40 @@ where
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
+/// `K` sums over the DOFs `0..n` in the fixed order of the passes' work sums: `chunk` gives the
+/// sums of one chunk of [`DOF_CHUNK`] DOFs (its range), chunks are added in order within a
+/// leaf of at most `LEAF_CHUNKS` chunks, and leaves pairwise along the binary tree of
+/// [`reduce`] (a node of c chunks splits after ⌊c/2⌋ of them): the order depends on `n` alone,
+/// so a range of whole subtrees can be summed anywhere. On the calling thread.
+pub fn chunk_tree<const K: usize>(
+    n: usize,
+    chunk: &dyn Fn(std::ops::Range<usize>) -> [f64; K],
+) -> [f64; K] {
+    fn node<const K: usize>(
+        a: usize,
+        b: usize,
+        chunk: &dyn Fn(std::ops::Range<usize>) -> [f64; K],
+    ) -> [f64; K] {
+        let chunks = (b - a).div_ceil(DOF_CHUNK);
+        if chunks <= LEAF_CHUNKS {
+            let mut sum = [0.0; K];
+            let mut k = a;
+            while k < b {
+                let e = (k + DOF_CHUNK).min(b);
+                for (s, w) in sum.iter_mut().zip(chunk(k..e)) {
+                    *s += w;
+                }
+                k = e;
+            }
+            return sum;
+        }
+        let m = a + chunks / 2 * DOF_CHUNK;
+        let (l, r) = (node(a, m, chunk), node(m, b, chunk));
+        std::array::from_fn(|s| l[s] + r[s])
+    }
+    node(0, n, chunk)
+}
+
 /// Σ x_k y_k over a chunk: lane k mod 4 accumulates in ascending k, lanes added as
 /// (0 + 1) + (2 + 3).
 fn dot(x: &[f64], y: &[f64]) -> f64 {

@@ -63,17 +63,25 @@ impl State {
     }
 
     /// The three kinetic energies of [`State::kinetic`], [`State::half_step_kinetic`] and
-    /// [`State::shadow_kinetic`] in one pass over the DOFs (the same bits as each alone), as
-    /// the run loop checks them after every step.
+    /// [`State::shadow_kinetic`] in one pass over the DOFs, as the run loop checks them after
+    /// every step. The sums run in the fixed order of the integrators' per-DOF passes
+    /// ([`crate::explicit::chunk_tree`]: chunks of 512 DOFs, four lanes inside a chunk, chunks
+    /// added along a fixed binary tree), an order that depends on the DOF count alone.
     pub fn kinetic_energies(&self, mass: &[f64]) -> KineticEnergies {
         let (h, c) = (0.5 * self.dt, self.dt * self.dt / 8.0);
-        let (mut plain, mut half, mut shadow) = (0.0, 0.0, 0.0);
-        for (m, (v, a)) in mass.iter().zip(self.v.iter().zip(&self.a)) {
-            let w = v + h * a;
-            plain += m * v * v;
-            half += m * w * w;
-            shadow += m * (0.5 * v * v - c * a * a);
-        }
+        let n = mass.len().min(self.v.len()).min(self.a.len());
+        let [plain, half, shadow] = crate::explicit::chunk_tree(n, &|r: std::ops::Range<usize>| {
+            let (m, v, a) = (&mass[r.clone()], &self.v[r.clone()], &self.a[r]);
+            let mut w = [[0.0; 3]; 4];
+            for (k, (m, (v, a))) in m.iter().zip(v.iter().zip(a)).enumerate() {
+                let q = v + h * a;
+                let l = &mut w[k % 4];
+                l[0] += m * v * v;
+                l[1] += m * q * q;
+                l[2] += m * (0.5 * v * v - c * a * a);
+            }
+            [0, 1, 2].map(|s| (w[0][s] + w[1][s]) + (w[2][s] + w[3][s]))
+        });
         KineticEnergies {
             plain: 0.5 * plain,
             half_step: 0.5 * half,
@@ -81,38 +89,22 @@ impl State {
         }
     }
 
-    /// Kinetic energy ½ vᵀ M v [J].
+    /// Kinetic energy ½ vᵀ M v [J] (summed as in [`State::kinetic_energies`]).
     pub fn kinetic(&self, mass: &[f64]) -> f64 {
-        0.5 * mass
-            .iter()
-            .zip(&self.v)
-            .map(|(m, v)| m * v * v)
-            .sum::<f64>()
+        self.kinetic_energies(mass).plain
     }
 
     /// Kinetic energy at the half step, ½ v_{n+½}ᵀ M v_{n+½} with v_{n+½} = v + ½Δt a [J]. On
     /// a stable linear run it stays below twice the conserved energy, whatever the step; on
     /// an unstable one it grows without bound.
     pub fn half_step_kinetic(&self, mass: &[f64]) -> f64 {
-        let h = 0.5 * self.dt;
-        0.5 * mass
-            .iter()
-            .zip(self.v.iter().zip(&self.a))
-            .map(|(m, (v, a))| {
-                let w = v + h * a;
-                m * w * w
-            })
-            .sum::<f64>()
+        self.kinetic_energies(mass).half_step
     }
 
     /// Shadow kinetic energy ½ vᵀ M v − (Δt²/8) aᵀ M a [J]: with the internal work it is
     /// conserved to round-off by central difference on a linear elastic system.
     pub fn shadow_kinetic(&self, mass: &[f64]) -> f64 {
-        let c = self.dt * self.dt / 8.0;
-        mass.iter()
-            .zip(self.v.iter().zip(&self.a))
-            .map(|(m, (v, a))| m * (0.5 * v * v - c * a * a))
-            .sum()
+        self.kinetic_energies(mass).shadow
     }
 }
 
@@ -300,8 +292,10 @@ mod tests {
     use super::State;
 
     #[test]
-    fn kinetic_energies_in_one_pass_are_the_same_bits_as_each_alone() {
-        let n = 1000;
+    fn kinetic_energies_sum_chunks_of_512_dofs_along_the_fixed_tree() {
+        // 20 chunks: the root splits after 10 (two leaves of at most 16 chunks), so the sum is
+        // (chunks 0..10 in order) + (chunks 10..20 in order), each chunk in four lanes.
+        let n = 10_000;
         let mut s = State::zeros(n, 3.7e-7);
         let mass: Vec<f64> = (0..n).map(|k| 1e-3 * (1.0 + (k % 7) as f64)).collect();
         for k in 0..n {
@@ -309,11 +303,31 @@ mod tests {
             s.v[k] = (0.37 * x).sin() * 1e-2;
             s.a[k] = (0.11 * x).cos() * 3e4;
         }
+        let chunk = |a: usize, b: usize| {
+            let mut w = [0.0; 4];
+            for k in a..b {
+                w[k % 4] += mass[k] * s.v[k] * s.v[k];
+            }
+            (w[0] + w[1]) + (w[2] + w[3])
+        };
+        let leaf = |a: usize, b: usize| {
+            let mut t = 0.0;
+            let mut k = a;
+            while k < b {
+                t += chunk(k, (k + 512).min(b));
+                k += 512;
+            }
+            t
+        };
+        let expected = 0.5 * (leaf(0, 5120) + leaf(5120, n));
         let e = s.kinetic_energies(&mass);
+        assert_eq!(e.plain.to_bits(), expected.to_bits());
         assert_eq!(e.plain.to_bits(), s.kinetic(&mass).to_bits());
-        assert_eq!(e.half_step.to_bits(), s.half_step_kinetic(&mass).to_bits());
-        assert_eq!(e.shadow.to_bits(), s.shadow_kinetic(&mass).to_bits());
-        // At rest all three are +0, as each alone gives.
+        // One sequential sum differs in the last bits here: the test sees the order.
+        let sequential = 0.5 * (0..n).map(|k| mass[k] * s.v[k] * s.v[k]).sum::<f64>();
+        assert_ne!(e.plain.to_bits(), sequential.to_bits());
+        assert!((e.plain - sequential).abs() <= 1e-13 * e.plain);
+        // At rest all three are +0.
         let rest = State::zeros(n, 1e-7).kinetic_energies(&mass);
         assert_eq!(rest.plain.to_bits(), 0.0f64.to_bits());
         assert_eq!(rest.shadow.to_bits(), 0.0f64.to_bits());

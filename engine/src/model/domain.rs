@@ -1147,7 +1147,7 @@ impl Domain {
                 (s.needed_tets.capacity() + s.tet_order.capacity()) * size_of::<u32>()
                     + s.tet_spans.capacity() * size_of::<Range<usize>>()
             });
-        let particle_bytes = self.global.capacity() * size_of::<u32>()
+        let particle_bytes = (self.global.capacity() + self.by_model.capacity()) * size_of::<u32>()
             + self.x0.capacity() * size_of::<DVec3>()
             + (self.mass.capacity() + self.inv_mass.capacity()) * size_of::<f64>()
             + self.assembly.part_offsets.capacity() * size_of::<u32>()
