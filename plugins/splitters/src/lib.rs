@@ -193,7 +193,7 @@ impl<'de> Deserialize<'de> for LevelCount {
 ldpm_engine::plugin_params! {
     /// Levels from the particles' guaranteed local stable steps, in one of two modes.
     ///
-    /// The local step b_p of a particle is [`stability::local_steps`] on the whole model
+    /// The local step b_p of a particle is [`stability::particle_steps`] of the whole model
     /// (Gershgorin row bound over its DOFs with its whole mass, prescribed DOFs excluded): the
     /// step central difference would be guaranteed stable with if every particle were like p.
     ///
@@ -249,7 +249,8 @@ pub struct AutoLevels {
     pub steps: Vec<f64>,
     /// Step multiple M_k of each level (M_0 = 1) [-].
     pub multiples: Vec<u64>,
-    /// Guaranteed local stable step of every particle on the whole model [s].
+    /// Guaranteed local stable step of every model particle on the whole model [s], by model
+    /// id ([`stability::particle_steps`]).
     pub local_steps: Vec<f64>,
     /// Ideal speedup 1 / Σ_k (f_k / M_k) of the plan closed over tets over central difference
     /// at the finest step [-].

@@ -2,7 +2,7 @@
 //! its levels, ratio-r ladders, the optimising ladder against an exhaustive search and the
 //! other modes, and the parameter checks.
 
-use ldpm_engine::model::{Domain, Model};
+use ldpm_engine::model::Model;
 use ldpm_engine::plan::{speedup_ideal, SplitContext, SplitPlan, SubdomainSplitter};
 use ldpm_engine::registry::Plugin;
 use ldpm_engine::stability;
@@ -92,7 +92,7 @@ fn multiples(plan: &SplitPlan) -> Vec<u64> {
 /// stable step ≥ the level's step / safety; the plan's stable steps are the smallest local
 /// steps off each level's interface; returns the levels' facet counts after the closure.
 fn assert_within_safety(m: &Model, a: &AutoLevels, dt: f64, safety: f64) -> Vec<usize> {
-    let local = stability::local_steps(&Domain::whole(m));
+    let local = stability::particle_steps(m);
     assert_eq!(a.local_steps, local);
     let mult = multiples(&a.plan);
     assert_eq!(a.multiples, mult);
@@ -140,7 +140,7 @@ fn assert_within_safety(m: &Model, a: &AutoLevels, dt: f64, safety: f64) -> Vec<
 
 /// The smallest local step of a particle with facets [s].
 fn smallest_step(m: &Model) -> f64 {
-    let local = stability::local_steps(&Domain::whole(m));
+    let local = stability::particle_steps(m);
     (0..m.facets.len())
         .map(|k| local[m.facets.i[k] as usize].min(local[m.facets.j[k] as usize]))
         .fold(f64::INFINITY, f64::min)

@@ -56,6 +56,8 @@ pub fn uniaxial(mesh: MeshData, e0: f64, alpha: f64) -> Apparent {
     )
     .expect("model");
     let mut dom = Domain::whole(&model);
+    // The domain's own (Morton) numbering from here on.
+    let x = dom.x0.clone();
     let n = dom.n_particles();
     assert_eq!(n, x.len(), "every particle must have facets");
     let ndof = 6 * n;
