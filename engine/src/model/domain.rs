@@ -1303,7 +1303,11 @@ impl Numbering {
 
     /// The local particles in ascending model id.
     fn by_model(&self) -> Vec<u32> {
-        self.local.iter().copied().filter(|&l| l != u32::MAX).collect()
+        self.local
+            .iter()
+            .copied()
+            .filter(|&l| l != u32::MAX)
+            .collect()
     }
 
     /// Local id of model particle `p`, if the domain holds it.
