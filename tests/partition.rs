@@ -26,6 +26,34 @@ const BOX: &str = r#"(
     output: (history: false),
 )"#;
 
+/// The particles of a decomposition with key cuts (from `partition`): owned by ranges of
+/// the Morton key, so along every level's local numbering (ascending key) the owners never
+/// decrease (each rank owns one contiguous range of every domain's particles, the ranks in
+/// order), and each owner is the range of the cuts its key falls in.
+fn check_particle_ranges(d: &Decomposition, levels: &[LevelView<'_>]) {
+    let cuts = d
+        .particle_cuts
+        .as_ref()
+        .expect("the bisection cuts the particles by key");
+    for (li, l) in levels.iter().enumerate() {
+        let own: Vec<u32> = l
+            .global
+            .iter()
+            .map(|&g| d.particle_owner[g as usize])
+            .collect();
+        assert!(
+            own.windows(2).all(|w| w[0] <= w[1]),
+            "level {li}: the owned particles of a rank are not one contiguous range"
+        );
+        for (p, &g) in l.global.iter().enumerate() {
+            let key = l.cube.key(l.x0[p]);
+            let r = d.particle_owner[g as usize] as usize;
+            assert!(r == 0 || cuts[r - 1] <= key);
+            assert!(r + 1 == d.ranks || key < cuts[r]);
+        }
+    }
+}
+
 /// Check every invariant of `d` on `levels` and return the halos.
 fn check_invariants(d: &Decomposition, levels: &[LevelView<'_>], n_particles: usize) {
     let ranks = d.ranks;
@@ -113,6 +141,7 @@ fn box_of_1e5_particles_every_facet_once_one_owner_balanced_halos_consistent() {
     for ranks in [1, 2, 3, 4, 5, 8] {
         let d = partition(&levels, model.x0.len(), ranks);
         check_invariants(&d, &levels, model.x0.len());
+        check_particle_ranges(&d, &levels);
         let q = d.quality(&levels, domain.ndof);
         assert_eq!(q.split_chunks, 0, "{ranks} ranks: a chunk is split");
         assert!(
@@ -164,6 +193,7 @@ fn dogbone_levels_weighted_by_their_evaluations_per_coarse_step() {
     for ranks in [1, 2, 3] {
         let d = partition(&levels, np, ranks);
         check_invariants(&d, &levels, np);
+        check_particle_ranges(&d, &levels);
         assert!(
             d.imbalance() <= 0.10,
             "{ranks} ranks: imbalance {:.3}",
@@ -189,7 +219,8 @@ fn dogbone_levels_weighted_by_their_evaluations_per_coarse_step() {
 /// `Decomposition::from_chunk_owners` with owners from elsewhere (here chunk c to rank
 /// c mod 3, as another partitioner of whole chunks might give): the invariants hold, every
 /// rank's work is the facets of its chunks, and a particle belongs to the first chunk that
-/// touches it; `partition` is the bisection's owners through the same function.
+/// touches it (no key cuts); `partition` is the bisection's owners with its own particle
+/// cuts through `with_particle_cuts`, the particles in key ranges.
 #[test]
 fn decomposition_from_any_chunk_owners() {
     let text = std::fs::read_to_string("scenarios/dogbone.ron").unwrap();
@@ -227,9 +258,18 @@ fn decomposition_from_any_chunk_owners() {
     for (g, f) in first.iter().enumerate() {
         assert_eq!(d.particle_owner[g], if *f == u32::MAX { 0 } else { *f });
     }
+    assert_eq!(d.particle_cuts, None);
     let b = partition(&levels, np, ranks);
     assert_eq!(
-        Decomposition::from_chunk_owners(&levels, np, ranks, b.chunk_owner.clone()),
+        Decomposition::with_particle_cuts(
+            &levels,
+            np,
+            ranks,
+            b.chunk_owner.clone(),
+            b.particle_cuts.clone().unwrap()
+        ),
         b
     );
+    check_invariants(&b, &levels, np);
+    check_particle_ranges(&b, &levels);
 }

@@ -28,6 +28,7 @@
 //! the owner's matching `send`), and the slot forces a rank computed for them go back to their
 //! owners.
 
+use crate::model::assembly::MortonCube;
 use crate::model::facets::{FacetSet, MaterialRange};
 use crate::model::{Assembly, Domain};
 use glam::DVec3;
@@ -132,6 +133,10 @@ pub struct LevelView<'a> {
     /// Force evaluations of this level per coarse step (the coarsest step's multiple over this
     /// level's step: 1 for the coarsest level or central difference).
     pub evaluations: u32,
+    /// The cube of the particles' Morton keys ([`Domain::particle_cube`]: around every model
+    /// particle, the same for every level of a model). The local particles are in ascending
+    /// key.
+    pub cube: MortonCube,
 }
 
 impl<'a> LevelView<'a> {
@@ -156,6 +161,7 @@ impl<'a> LevelView<'a> {
             ranges: &domain.ranges,
             assembly: &domain.assembly,
             evaluations,
+            cube: domain.particle_cube(),
         }
     }
 
@@ -182,8 +188,17 @@ pub struct Decomposition {
     pub chunk_owner: Vec<Vec<u32>>,
     /// Per level, per chunk: its facet range in the level's facet order.
     pub chunk_facets: Vec<Vec<Range<usize>>>,
-    /// Per model particle: its owner rank.
+    /// Per model particle: its owner rank. From [`partition`] particles are owned by ranges
+    /// of their Morton key ([`Decomposition::particle_cuts`]), so a rank owns one contiguous
+    /// range of the local particles of every level's domain (their numbering runs along the
+    /// same keys).
     pub particle_owner: Vec<u32>,
+    /// When the particles are owned by key ranges: the Morton keys (in the levels'
+    /// [`LevelView::cube`]) where the ranges of ranks 1, 2, … begin (nondecreasing; `ranks −
+    /// 1` of them): rank r owns the particles with `particle_cuts[r − 1] ≤ key <
+    /// particle_cuts[r]`; a particle no level holds is rank 0's. `None` for the owners of
+    /// [`Decomposition::from_chunk_owners`].
+    pub particle_cuts: Option<Vec<u64>>,
     /// Per rank: its work per coarse step, Σ facets × evaluations of its chunks [facet updates].
     pub work: Vec<u64>,
 }
@@ -202,11 +217,7 @@ struct Unit {
 /// the module docs). Deterministic: a function of the levels and `ranks` alone.
 pub fn partition(levels: &[LevelView<'_>], n_particles: usize, ranks: usize) -> Decomposition {
     assert!(ranks >= 1, "at least one rank");
-    let cube = crate::model::assembly::MortonCube::around(
-        levels
-            .iter()
-            .flat_map(|l| (0..l.facets.len()).map(|k| l.centroid(k))),
-    );
+    let cube = particle_cube(levels);
     let chunk_facets: Vec<Vec<Range<usize>>> = levels.iter().map(|l| l.chunk_facets()).collect();
     let mut units = Vec::new();
     for (li, (l, cf)) in levels.iter().zip(&chunk_facets).enumerate() {
@@ -229,32 +240,122 @@ pub fn partition(levels: &[LevelView<'_>], n_particles: usize, ranks: usize) -> 
     for (u, &o) in units.iter().zip(&owner_of_unit) {
         chunk_owner[u.level as usize][u.chunk as usize] = o;
     }
-    Decomposition::from_chunk_owners(levels, n_particles, ranks, chunk_owner)
+    // The particles are cut near where the chunks are (rank r's first unit's key; the units'
+    // owners ascend along their keys), each cut moved to where the fewest particles are owned
+    // by a rank whose chunks do not touch them (each such particle is a ghost on every rank
+    // that touches it, and its owner reads nothing of it).
+    let firsts: Vec<(u64, u32)> = units.iter().map(|u| u.key).zip(owner_of_unit).collect();
+    let cuts = cuts_along(&firsts, ranks);
+    let cuts = aligned_cuts(levels, n_particles, &chunk_owner, &cuts);
+    Decomposition::with_particle_cuts(levels, n_particles, ranks, chunk_owner, cuts)
+}
+
+/// The particle cuts near `rough` (one key per rank boundary) that own the fewest particles by
+/// a rank whose chunks (`chunk_owner`) do not touch them. Boundary r (between ranks r − 1 and
+/// r) moves within the particles (in key order) from the previous boundary's cut to the
+/// rough cut of the next: among those, the cut index c minimises the particles before c that
+/// rank r − 1 does not touch plus those from c on that rank r does not touch (ties: the
+/// nearest to the rough cut, then the first).
+fn aligned_cuts(
+    levels: &[LevelView<'_>],
+    n_particles: usize,
+    chunk_owner: &[Vec<u32>],
+    rough: &[u64],
+) -> Vec<u64> {
+    let keys = particle_keys(levels, n_particles);
+    let mut order: Vec<(u64, u32)> = (0..n_particles as u32)
+        .filter_map(|g| keys[g as usize].map(|k| (k, g)))
+        .collect();
+    order.sort_unstable();
+    // Per model particle, the ranks whose chunks touch it (CSR, each rank once, ascending).
+    let mut touch: Vec<Vec<u32>> = vec![Vec::new(); n_particles];
+    for (l, owners) in levels.iter().zip(chunk_owner) {
+        for (r, &o) in l.chunk_facets().iter().zip(owners) {
+            for k in r.clone() {
+                for p in [l.facets.i[k], l.facets.j[k]] {
+                    let t = &mut touch[l.global[p as usize] as usize];
+                    if let Err(at) = t.binary_search(&o) {
+                        t.insert(at, o);
+                    }
+                }
+            }
+        }
+    }
+    let index_of = |key: u64| order.partition_point(|&(k, _)| k < key);
+    let mut cuts = Vec::with_capacity(rough.len());
+    let mut start = 0;
+    for (b, &key) in rough.iter().enumerate() {
+        let (left, right) = (b as u32, b as u32 + 1);
+        let target = index_of(key).max(start);
+        let end = rough
+            .get(b + 1)
+            .map_or(order.len(), |&k| index_of(k))
+            .max(target);
+        // cost(c) = #{p in [start, c): left ∉ t(p)} + #{p in [c, end): right ∉ t(p)}.
+        let mut cost: i64 = order[start..end]
+            .iter()
+            .filter(|&&(_, g)| touch[g as usize].binary_search(&right).is_err())
+            .count() as i64;
+        let (mut best, mut best_cost) = (start, cost);
+        for c in start..end {
+            let t = &touch[order[c].1 as usize];
+            cost += i64::from(t.binary_search(&left).is_err());
+            cost -= i64::from(t.binary_search(&right).is_err());
+            let c1 = c + 1;
+            if cost < best_cost
+                || (cost == best_cost && c1.abs_diff(target) < best.abs_diff(target))
+            {
+                best = c1;
+                best_cost = cost;
+            }
+        }
+        cuts.push(order.get(best).map_or(u64::MAX, |&(k, _)| k));
+        start = best;
+    }
+    cuts
+}
+
+/// The particles' key cube of `levels` (the same in every level of a model).
+fn particle_cube(levels: &[LevelView<'_>]) -> MortonCube {
+    let cube = levels.first().map_or(MortonCube::default(), |l| l.cube);
+    assert!(
+        levels.iter().all(|l| l.cube == cube),
+        "the levels of one model share their particle key cube"
+    );
+    cube
+}
+
+/// The cut keys of items (key, rank) sorted by key with ranks ascending along them: the key
+/// of the first item of rank ≥ r, for r = 1 … ranks − 1 (`u64::MAX` when there is none).
+fn cuts_along(items: &[(u64, u32)], ranks: usize) -> Vec<u64> {
+    (1..ranks as u32)
+        .map(|r| {
+            items
+                .iter()
+                .find(|&&(_, o)| o >= r)
+                .map_or(u64::MAX, |&(k, _)| k)
+        })
+        .collect()
 }
 
 impl Decomposition {
     /// The decomposition that gives the chunks of `levels` (finest first) the owners
-    /// `chunk_owner` (per level, per chunk, a rank below `ranks`: from [`partition`] or from
-    /// any other partitioner of whole chunks, which keeps the one-process bits), with every
-    /// one of the model's `n_particles` particles owned by the rank of the first chunk that
-    /// touches it (finest level first, then chunk order; rank 0 for a particle no facet
-    /// touches) and every rank's work counted.
+    /// `chunk_owner` (per level, per chunk, a rank below `ranks`: from any partitioner of whole
+    /// chunks, which keeps the one-process bits), with every particle owned by the rank of the
+    /// first chunk that touches it (finest level first, then chunk order; rank 0 for a
+    /// particle no facet touches; such owners are not key ranges: no
+    /// [`Decomposition::particle_cuts`]) and every rank's work counted. [`partition`] cuts the
+    /// particles into key ranges near where it cuts the chunks instead.
     pub fn from_chunk_owners(
         levels: &[LevelView<'_>],
         n_particles: usize,
         ranks: usize,
         chunk_owner: Vec<Vec<u32>>,
     ) -> Self {
-        let chunk_facets: Vec<Vec<Range<usize>>> =
-            levels.iter().map(|l| l.chunk_facets()).collect();
-        assert_eq!(chunk_owner.len(), levels.len(), "owners for every level");
-        let mut work = vec![0u64; ranks];
+        let (chunk_facets, work) = Self::work_of(levels, ranks, &chunk_owner);
         let mut particle_owner = vec![u32::MAX; n_particles];
         for ((l, cf), owners) in levels.iter().zip(&chunk_facets).zip(&chunk_owner) {
-            assert_eq!(owners.len(), cf.len(), "an owner for every chunk");
             for (r, &o) in cf.iter().zip(owners) {
-                assert!((o as usize) < ranks, "owner {o} of {ranks} ranks");
-                work[o as usize] += r.len() as u64 * u64::from(l.evaluations.max(1));
                 for k in r.clone() {
                     for p in [l.facets.i[k], l.facets.j[k]] {
                         let g = &mut particle_owner[l.global[p as usize] as usize];
@@ -275,6 +376,62 @@ impl Decomposition {
             chunk_owner,
             chunk_facets,
             particle_owner,
+            particle_cuts: None,
+            work,
+        }
+    }
+
+    /// Per level, per chunk, its facets; and per rank its work (Σ facets × evaluations of its
+    /// chunks), checking that `chunk_owner` has an owner below `ranks` for every chunk.
+    fn work_of(
+        levels: &[LevelView<'_>],
+        ranks: usize,
+        chunk_owner: &[Vec<u32>],
+    ) -> (Vec<Vec<Range<usize>>>, Vec<u64>) {
+        let chunk_facets: Vec<Vec<Range<usize>>> =
+            levels.iter().map(|l| l.chunk_facets()).collect();
+        assert_eq!(chunk_owner.len(), levels.len(), "owners for every level");
+        let mut work = vec![0u64; ranks];
+        for ((l, cf), owners) in levels.iter().zip(&chunk_facets).zip(chunk_owner) {
+            assert_eq!(owners.len(), cf.len(), "an owner for every chunk");
+            for (r, &o) in cf.iter().zip(owners) {
+                assert!((o as usize) < ranks, "owner {o} of {ranks} ranks");
+                work[o as usize] += r.len() as u64 * u64::from(l.evaluations.max(1));
+            }
+        }
+        (chunk_facets, work)
+    }
+
+    /// The decomposition with chunk owners `chunk_owner` and the particles owned by the key
+    /// ranges `particle_cuts` ([`Decomposition::particle_cuts`]).
+    pub fn with_particle_cuts(
+        levels: &[LevelView<'_>],
+        n_particles: usize,
+        ranks: usize,
+        chunk_owner: Vec<Vec<u32>>,
+        particle_cuts: Vec<u64>,
+    ) -> Self {
+        assert_eq!(
+            particle_cuts.len(),
+            ranks - 1,
+            "a cut between every two ranks"
+        );
+        assert!(
+            particle_cuts.windows(2).all(|w| w[0] <= w[1]),
+            "cuts nondecreasing"
+        );
+        let (chunk_facets, work) = Self::work_of(levels, ranks, &chunk_owner);
+        let keys = particle_keys(levels, n_particles);
+        let particle_owner = keys
+            .iter()
+            .map(|k| k.map_or(0, |k| particle_cuts.partition_point(|&c| c <= k) as u32))
+            .collect();
+        Decomposition {
+            ranks,
+            chunk_owner,
+            chunk_facets,
+            particle_owner,
+            particle_cuts: Some(particle_cuts),
             work,
         }
     }
@@ -391,4 +548,17 @@ impl Decomposition {
         let work: Vec<u128> = self.work.iter().map(|&w| u128::from(w)).collect();
         rebalance::max_over_mean(&work)
     }
+}
+
+/// Per model particle: its Morton key in the levels' particle cube (`None` if no level holds
+/// it).
+fn particle_keys(levels: &[LevelView<'_>], n_particles: usize) -> Vec<Option<u64>> {
+    let cube = particle_cube(levels);
+    let mut keys = vec![None; n_particles];
+    for l in levels {
+        for (p, &g) in l.global.iter().enumerate() {
+            keys[g as usize].get_or_insert_with(|| cube.key(l.x0[p]));
+        }
+    }
+    keys
 }

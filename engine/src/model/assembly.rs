@@ -613,10 +613,11 @@ pub(crate) fn slot_sum<const N: usize>(entries: &[u32], sf: &[f64]) -> [f64; N] 
     acc
 }
 
-/// The cube in which a domain's facet centroids are quantised for their Morton keys: the
-/// bounding box's lower corner and the inverse of its largest extent.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct MortonCube {
+/// The cube in which points are quantised for their Morton keys (a domain's facet centroids
+/// for its facet order; all the model's particles for the particle numbering and the
+/// partition): the bounding box's lower corner and the inverse of its largest extent.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MortonCube {
     /// Lower corner [m].
     lo: DVec3,
     /// 1 / edge of the cube [1/m] (0 when the points coincide or are not finite).
@@ -625,7 +626,7 @@ pub(crate) struct MortonCube {
 
 impl MortonCube {
     /// The cube around `points`.
-    pub(crate) fn around(points: impl Iterator<Item = DVec3>) -> Self {
+    pub fn around(points: impl Iterator<Item = DVec3>) -> Self {
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
         for c in points {
             lo = lo.min(c);
@@ -642,7 +643,7 @@ impl MortonCube {
 
     /// Morton key of `p`: its position in the cube, 21 bits per axis.
     #[inline]
-    pub(crate) fn key(&self, p: DVec3) -> u64 {
+    pub fn key(&self, p: DVec3) -> u64 {
         let q = (p - self.lo) * self.scale;
         let cell = |v: f64| (v.clamp(0.0, 1.0) * MORTON_MAX as f64) as u64;
         morton_key([cell(q.x), cell(q.y), cell(q.z)])

@@ -33,6 +33,9 @@ pub struct Domain {
     pub global: Vec<u32>,
     /// The local particles in ascending model id ([`Domain::local_particle`]).
     by_model: Vec<u32>,
+    /// The cube of the particles' Morton keys: around every particle of the model, so the
+    /// same in every domain of a model ([`Domain::particle_key`]).
+    particle_cube: MortonCube,
     /// Reference positions of the local particles [m].
     pub x0: Vec<DVec3>,
     /// Lumped mass of every DOF [kg, kg·m²] (length ndof × particles).
@@ -239,6 +242,7 @@ impl Domain {
             initial_velocity: initial_velocities(model, &numbering),
             friction: friction_dofs(model, &numbering),
             by_model: numbering.by_model(),
+            particle_cube: numbering.cube,
             global: numbering.global,
             share: std::sync::OnceLock::new(),
         }
@@ -373,6 +377,17 @@ impl Domain {
             .binary_search_by_key(&p, |&l| self.global[l as usize])
             .ok()
             .map(|k| self.by_model[k] as usize)
+    }
+
+    /// The Morton key of local particle `p`, in the cube around every particle of the model
+    /// (the local particles are in ascending (key, model id)).
+    pub fn particle_key(&self, p: usize) -> u64 {
+        self.particle_cube.key(self.x0[p])
+    }
+
+    /// The cube of [`Domain::particle_key`].
+    pub fn particle_cube(&self) -> MortonCube {
+        self.particle_cube
     }
 
     /// Number of DOFs.
@@ -1266,6 +1281,8 @@ struct Numbering {
     local: Vec<u32>,
     /// Local particle → model particle.
     global: Vec<u32>,
+    /// The cube of the Morton keys (around every model particle).
+    cube: MortonCube,
 }
 
 impl Numbering {
@@ -1298,6 +1315,7 @@ impl Numbering {
             used,
             local,
             global,
+            cube,
         }
     }
 
@@ -1532,6 +1550,7 @@ impl Clone for Domain {
             ndof: self.ndof,
             global: self.global.clone(),
             by_model: self.by_model.clone(),
+            particle_cube: self.particle_cube,
             x0: self.x0.clone(),
             mass: self.mass.clone(),
             inv_mass: self.inv_mass.clone(),
