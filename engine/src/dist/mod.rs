@@ -15,10 +15,15 @@
 //! **Partition.** Recursive bisection of the Morton order ([`partition`]): every chunk of every
 //! level is a unit weighted by its facets × the evaluations of its level per coarse step (a
 //! facet of a level m times finer costs m times as much), keyed by the Morton key of its facets'
-//! mean centroid; the units, sorted by key, are cut recursively where the cumulative weight
-//! splits the ranks' shares (⌊N/2⌋ : ⌈N/2⌉), so every rank has the same work per coarse step
-//! up to one chunk. A particle is owned by the rank of the first chunk (finest level first, then
-//! chunk order) that touches it; a particle no facet touches by rank 0.
+//! mean centroid (in the cube of the particles' keys, [`Domain::particle_cube`]); the units,
+//! sorted by key, are cut recursively where the cumulative weight splits the ranks' shares
+//! (⌊N/2⌋ : ⌈N/2⌉), so every rank has the same work per coarse step up to one chunk. The
+//! particles are owned by ranges of their Morton key ([`Decomposition::particle_cuts`]), each
+//! cut moved from the chunk cut to where the fewest particles are owned by a rank that does not
+//! touch them: since every domain numbers its particles along those keys, a rank owns one
+//! contiguous range of every level's particles (whole subtrees of the per-DOF sums' fixed
+//! tree, [`crate::explicit::chunk_tree`], but at its ends), the ground for owner-computes
+//! integration. A particle no level holds is rank 0's.
 //!
 //! **Rebalancing** ([`rebalance`]): the owners of a run's chunks may change between macro steps,
 //! by measured chunk times; a chunk's results do not depend on its owner, so neither do the bits.
