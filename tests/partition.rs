@@ -51,6 +51,66 @@ fn check_particle_ranges(d: &Decomposition, levels: &[LevelView<'_>]) {
             assert!(r == 0 || cuts[r - 1] <= key);
             assert!(r + 1 == d.ranks || key < cuts[r]);
         }
+        // `owned_range` gives those ranges, tiling the level in rank order.
+        let mut next = 0;
+        for r in 0..d.ranks as u32 {
+            let range = d.owned_range(l, r).unwrap();
+            assert_eq!(range.start, next, "level {li}, rank {r}");
+            assert!(own[range.clone()].iter().all(|&o| o == r));
+            next = range.end;
+        }
+        assert_eq!(next, l.global.len());
+    }
+}
+
+/// The kinetic energies of the dog-bone's GC levels (a state with every velocity and
+/// acceleration set), assembled from the tree pieces of 1, 2, 3 and 5 ranks, each rank summing
+/// the chunks that start in its owned DOFs (`owned_range` × DOFs per particle): the
+/// one-process bits of `State::kinetic_energies`.
+#[test]
+fn kinetic_energies_from_the_pieces_of_owned_dof_ranges_are_the_one_process_bits() {
+    use ldpm_engine::dist::sums::{chunks_starting_in, from_pieces, n_chunks, pieces};
+    use ldpm_engine::explicit::DOF_CHUNK;
+    let text = std::fs::read_to_string("scenarios/dogbone.ron").unwrap();
+    let prep = common::prepared(&text);
+    let h = prep.stepper.macro_step();
+    let parts = prep.stepper.parts();
+    let levels: Vec<LevelView<'_>> = parts
+        .iter()
+        .map(|p| LevelView::of(p.domain, (h / p.state.dt).round() as u32))
+        .collect();
+    let np = prep.scene.model.x0.len();
+    for part in parts.iter() {
+        let mut s = part.state.clone();
+        for k in 0..s.v.len() {
+            let x = k as f64;
+            s.v[k] = (0.37 * x).sin() * 10f64.powi((k % 11) as i32 - 5);
+            s.a[k] = (0.11 * x).cos() * 3e4;
+        }
+        let mass = &part.domain.mass;
+        let whole = s.kinetic_energies(mass);
+        let n = mass.len();
+        let nd = part.domain.ndof;
+        let level = LevelView::of(part.domain, 1);
+        for ranks in [1usize, 2, 3, 5] {
+            let d = partition(&levels, np, ranks);
+            let mut all = Vec::new();
+            for r in 0..ranks as u32 {
+                let owned = d.owned_range(&level, r).unwrap();
+                let mine = chunks_starting_in(owned.start * nd..owned.end * nd, n);
+                all.extend(pieces(n_chunks(n), mine, &mut |c| {
+                    s.kinetic_chunk(mass, c * DOF_CHUNK..((c + 1) * DOF_CHUNK).min(n))
+                }));
+            }
+            let [plain, half, shadow] = from_pieces(n_chunks(n), &all);
+            assert_eq!(
+                (0.5 * plain).to_bits(),
+                whole.plain.to_bits(),
+                "{ranks} ranks"
+            );
+            assert_eq!((0.5 * half).to_bits(), whole.half_step.to_bits());
+            assert_eq!(shadow.to_bits(), whole.shadow.to_bits());
+        }
     }
 }
 

@@ -45,7 +45,7 @@ use crate::model::{Domain, LoadedDof, PrescribedDof, PARALLEL_MIN_FACETS};
 /// DOFs per chunk of the per-DOF passes (a constant: never derived from the thread count).
 pub const DOF_CHUNK: usize = 512;
 /// Chunks per leaf task of the pass tree.
-const LEAF_CHUNKS: usize = 16;
+pub(crate) const LEAF_CHUNKS: usize = 16;
 /// Accumulators per work sum inside a chunk.
 const LANES: usize = 4;
 
@@ -360,36 +360,17 @@ where
 
 /// `K` sums over the DOFs `0..n` in the fixed order of the passes' work sums: `chunk` gives the
 /// sums of one chunk of [`DOF_CHUNK`] DOFs (its range), chunks are added in order within a
-/// leaf of at most `LEAF_CHUNKS` chunks, and leaves pairwise along the binary tree of
-/// [`reduce`] (a node of c chunks splits after ⌊c/2⌋ of them): the order depends on `n` alone,
+/// leaf of at most `LEAF_CHUNKS` chunks, and leaves pairwise along the binary tree of the
+/// passes (a node of c chunks splits after ⌊c/2⌋ of them): the order depends on `n` alone,
 /// so a range of whole subtrees can be summed anywhere. On the calling thread.
 pub fn chunk_tree<const K: usize>(
     n: usize,
     chunk: &dyn Fn(std::ops::Range<usize>) -> [f64; K],
 ) -> [f64; K] {
-    fn node<const K: usize>(
-        a: usize,
-        b: usize,
-        chunk: &dyn Fn(std::ops::Range<usize>) -> [f64; K],
-    ) -> [f64; K] {
-        let chunks = (b - a).div_ceil(DOF_CHUNK);
-        if chunks <= LEAF_CHUNKS {
-            let mut sum = [0.0; K];
-            let mut k = a;
-            while k < b {
-                let e = (k + DOF_CHUNK).min(b);
-                for (s, w) in sum.iter_mut().zip(chunk(k..e)) {
-                    *s += w;
-                }
-                k = e;
-            }
-            return sum;
-        }
-        let m = a + chunks / 2 * DOF_CHUNK;
-        let (l, r) = (node(a, m, chunk), node(m, b, chunk));
-        std::array::from_fn(|s| l[s] + r[s])
-    }
-    node(0, n, chunk)
+    let total = n.div_ceil(DOF_CHUNK);
+    crate::dist::sums::node(0, total, &mut |c| {
+        chunk(c * DOF_CHUNK..((c + 1) * DOF_CHUNK).min(n))
+    })
 }
 
 /// Σ x_k y_k over a chunk: lane k mod 4 accumulates in ascending k, lanes added as
@@ -727,6 +708,39 @@ mod tests {
 
     fn bits(x: &[f64]) -> Vec<u64> {
         x.iter().map(|v| v.to_bits()).collect()
+    }
+
+    #[test]
+    fn the_passes_sum_their_chunks_along_chunk_tree() {
+        // The passes' reduction and `chunk_tree` (the kinetic energies', the distributed
+        // pieces' tree) are one order: predictor sums chunk by chunk, then along the tree.
+        let n = 100_003;
+        let p = Predictor {
+            dt: DT,
+            hdt: 0.5 * DT * DT,
+            hv: DT * (1.0 - GAMMA),
+            damping: 0.0,
+        };
+        let mut d = data(n);
+        let whole = reduce(d.dofs(), false, &|c: Dofs<'_>| {
+            predict_chunk::<false>(c, T, p)
+        });
+        let mut d = data(n);
+        let mut per_chunk = Vec::new();
+        let mut rest = d.dofs();
+        while rest.len() > 0 {
+            let at = rest.len().min(DOF_CHUNK);
+            let (c, r) = rest.split(at);
+            per_chunk.push(predict_chunk::<false>(c, T, p));
+            rest = r;
+        }
+        let tree = chunk_tree(n, &|r: std::ops::Range<usize>| {
+            per_chunk[r.start / DOF_CHUNK]
+        });
+        assert_eq!(whole.map(f64::to_bits), tree.map(f64::to_bits));
+        // And the order is seen: the chunks added one after another give other bits.
+        let seq = per_chunk.iter().fold(0.0, |s, w| s + w[0]);
+        assert_ne!(seq.to_bits(), whole[0].to_bits());
     }
 
     #[test]

@@ -68,25 +68,33 @@ impl State {
     /// ([`crate::explicit::chunk_tree`]: chunks of 512 DOFs, four lanes inside a chunk, chunks
     /// added along a fixed binary tree), an order that depends on the DOF count alone.
     pub fn kinetic_energies(&self, mass: &[f64]) -> KineticEnergies {
-        let (h, c) = (0.5 * self.dt, self.dt * self.dt / 8.0);
         let n = mass.len().min(self.v.len()).min(self.a.len());
         let [plain, half, shadow] = crate::explicit::chunk_tree(n, &|r: std::ops::Range<usize>| {
-            let (m, v, a) = (&mass[r.clone()], &self.v[r.clone()], &self.a[r]);
-            let mut w = [[0.0; 3]; 4];
-            for (k, (m, (v, a))) in m.iter().zip(v.iter().zip(a)).enumerate() {
-                let q = v + h * a;
-                let l = &mut w[k % 4];
-                l[0] += m * v * v;
-                l[1] += m * q * q;
-                l[2] += m * (0.5 * v * v - c * a * a);
-            }
-            [0, 1, 2].map(|s| (w[0][s] + w[1][s]) + (w[2][s] + w[3][s]))
+            self.kinetic_chunk(mass, r)
         });
         KineticEnergies {
             plain: 0.5 * plain,
             half_step: 0.5 * half,
             shadow,
         }
+    }
+
+    /// The sums of one chunk `dofs` of [`State::kinetic_energies`]: Σ m v², Σ m v_{n+½}²,
+    /// Σ m (½v² − (Δt²/8) a²) [J] (before the halves), lane k mod 4 in ascending k, the lanes
+    /// added as (0 + 1) + (2 + 3). A rank holding every DOF of a chunk computes it as one
+    /// process does ([`crate::dist::sums`]).
+    pub fn kinetic_chunk(&self, mass: &[f64], dofs: std::ops::Range<usize>) -> [f64; 3] {
+        let (h, c) = (0.5 * self.dt, self.dt * self.dt / 8.0);
+        let (m, v, a) = (&mass[dofs.clone()], &self.v[dofs.clone()], &self.a[dofs]);
+        let mut w = [[0.0; 3]; 4];
+        for (k, (m, (v, a))) in m.iter().zip(v.iter().zip(a)).enumerate() {
+            let q = v + h * a;
+            let l = &mut w[k % 4];
+            l[0] += m * v * v;
+            l[1] += m * q * q;
+            l[2] += m * (0.5 * v * v - c * a * a);
+        }
+        [0, 1, 2].map(|s| (w[0][s] + w[1][s]) + (w[2][s] + w[3][s]))
     }
 
     /// Kinetic energy ½ vᵀ M v [J] (summed as in [`State::kinetic_energies`]).

@@ -42,6 +42,7 @@ use std::ops::Range;
 pub mod forces;
 pub mod quality;
 pub mod rebalance;
+pub mod sums;
 
 pub use forces::ForcePlan;
 pub use rebalance::{ChunkMove, Owners, Rebalance};
@@ -530,6 +531,35 @@ impl Decomposition {
             }
         }
         t
+    }
+
+    /// The local particles of `level` that `rank` owns, when the particles are owned by key
+    /// ranges ([`Decomposition::particle_cuts`]; `None` otherwise): one contiguous range,
+    /// since the level's particles are in ascending key. The ranges of the ranks tile the
+    /// level's particles in rank order.
+    pub fn owned_range(&self, level: &LevelView<'_>, rank: u32) -> Option<Range<usize>> {
+        let cuts = self.particle_cuts.as_ref()?;
+        let r = rank as usize;
+        let key = |p: usize| level.cube.key(level.x0[p]);
+        let first_at = |c: u64| {
+            let (mut lo, mut hi) = (0, level.x0.len());
+            while lo < hi {
+                let mid = (lo + hi) / 2;
+                if key(mid) < c {
+                    lo = mid + 1;
+                } else {
+                    hi = mid;
+                }
+            }
+            lo
+        };
+        let start = if r == 0 { 0 } else { first_at(cuts[r - 1]) };
+        let end = if r + 1 >= self.ranks {
+            level.x0.len()
+        } else {
+            first_at(cuts[r])
+        };
+        Some(start..end.max(start))
     }
 
     /// Per level, per facet: the rank that evaluates it (its chunk's owner).
