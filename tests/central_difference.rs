@@ -299,10 +299,13 @@ fn cubic_lattice_wave_speed() {
     )"#
     );
     let mut p = common::prepared(&text);
-    let top: Vec<usize> = p.scene.model.sets["top"]
-        .iter()
-        .map(|&q| q as usize * 3 + 2)
-        .collect();
+    let top: Vec<usize> = {
+        let d = p.stepper.parts()[0].domain;
+        p.scene.model.sets["top"]
+            .iter()
+            .map(|&q| d.local_particle(q).unwrap() * 3 + 2)
+            .collect()
+    };
     let mean = |p: &ldpm_engine::run::Prepared| {
         let parts = p.stepper.parts();
         top.iter().map(|&d| parts[0].state.u[d]).sum::<f64>() / top.len() as f64

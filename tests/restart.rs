@@ -251,11 +251,12 @@ fn a_corrupted_checkpoint_is_refused_before_any_output_is_touched() {
         b"time,step\n",
         format!("checkpoint {p}: not an ldpm checkpoint (bad magic bytes)"),
     );
-    let mut v2 = good.clone();
-    v2[8] = 2;
+    // Version 1 wrote the state in ascending model id (before the Morton numbering).
+    let mut v1 = good.clone();
+    v1[8] = 1;
     refuse(
-        &v2,
-        format!("checkpoint {p}: checkpoint format version 2, this ldpm reads version 1"),
+        &v1,
+        format!("checkpoint {p}: checkpoint format version 1, this ldpm reads version 2"),
     );
     // A missing file.
     let missing = out.join("nothing.ldpmck");

@@ -1,7 +1,7 @@
 //! Checkpoints: the whole state of a run in one versioned binary file, from which
 //! `ldpm run SCENE --restart FILE` continues bit for bit as if the run had never stopped.
 //!
-//! # File format (version 1)
+//! # File format (version 2)
 //!
 //! Every number is little-endian; there is no padding.
 //!
@@ -44,8 +44,11 @@ use std::path::Path;
 
 /// The magic bytes a checkpoint starts with.
 pub const MAGIC: [u8; 8] = *b"LDPMCKPT";
-/// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The format version this build writes and reads. Version 2 (2026-12-25): a domain's state
+/// arrays are in its particles' Morton order ([`Domain::local_particle`]), no longer in
+/// ascending model id, so a version 1 file would restore the right sizes onto the wrong
+/// particles and is refused.
+pub const VERSION: u32 = 2;
 /// Bytes before the payload: magic, version, length, checksum.
 pub const HEADER_BYTES: usize = 8 + 4 + 8 + 8;
 
@@ -492,13 +495,13 @@ mod tests {
                 expected: n
             })
         );
-        let mut v2 = bytes.clone();
-        v2[8] = 2;
+        let mut v1 = bytes.clone();
+        v1[8] = 1;
         assert_eq!(
-            payload_of(v2),
+            payload_of(v1),
             Err(CheckpointError::Version {
-                found: 2,
-                expected: 1
+                found: 1,
+                expected: 2
             })
         );
         assert_eq!(

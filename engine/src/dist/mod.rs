@@ -308,8 +308,11 @@ fn aligned_cuts(
             cost += i64::from(t.binary_search(&left).is_err());
             cost -= i64::from(t.binary_search(&right).is_err());
             let c1 = c + 1;
-            if cost < best_cost
-                || (cost == best_cost && c1.abs_diff(target) < best.abs_diff(target))
+            // A cut is a key: it falls only between two different keys (`start` is one).
+            let at_key = c1 == order.len() || order[c1].0 != order[c].0;
+            if at_key
+                && (cost < best_cost
+                    || (cost == best_cost && c1.abs_diff(target) < best.abs_diff(target)))
             {
                 best = c1;
                 best_cost = cost;
@@ -417,6 +420,7 @@ impl Decomposition {
         chunk_owner: Vec<Vec<u32>>,
         particle_cuts: Vec<u64>,
     ) -> Self {
+        assert!(ranks >= 1, "at least one rank");
         assert_eq!(
             particle_cuts.len(),
             ranks - 1,
@@ -540,6 +544,7 @@ impl Decomposition {
     pub fn owned_range(&self, level: &LevelView<'_>, rank: u32) -> Option<Range<usize>> {
         let cuts = self.particle_cuts.as_ref()?;
         let r = rank as usize;
+        assert!(r < self.ranks, "rank {r} of {} ranks", self.ranks);
         let key = |p: usize| level.cube.key(level.x0[p]);
         let first_at = |c: u64| {
             let (mut lo, mut hi) = (0, level.x0.len());
