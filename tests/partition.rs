@@ -16,7 +16,9 @@ mod common;
 
 use ldpm_engine::dist::quality::{measure, particle_bisection};
 use ldpm_engine::dist::{partition, Decomposition, LevelView};
+use ldpm_engine::integrator::Part;
 use ldpm_engine::model::Domain;
+use ldpm_engine::run::Prepared;
 
 const BOX: &str = r#"(
     mesh: CubicLattice(n: (47, 47, 47), spacing: 0.01),
@@ -71,14 +73,9 @@ fn check_particle_ranges(d: &Decomposition, levels: &[LevelView<'_>]) {
 fn kinetic_energies_from_the_pieces_of_owned_dof_ranges_are_the_one_process_bits() {
     use ldpm_engine::dist::sums::{chunks_starting_in, from_pieces, n_chunks, pieces};
     use ldpm_engine::explicit::DOF_CHUNK;
-    let text = std::fs::read_to_string("scenarios/dogbone.ron").unwrap();
-    let prep = common::prepared(&text);
-    let h = prep.stepper.macro_step();
+    let prep = dogbone();
     let parts = prep.stepper.parts();
-    let levels: Vec<LevelView<'_>> = parts
-        .iter()
-        .map(|p| LevelView::of(p.domain, (h / p.state.dt).round() as u32))
-        .collect();
+    let levels = levels_of(&prep, &parts);
     let np = prep.scene.model.x0.len();
     for part in parts.iter() {
         let mut s = part.state.clone();
@@ -112,6 +109,21 @@ fn kinetic_energies_from_the_pieces_of_owned_dof_ranges_are_the_one_process_bits
             assert_eq!(shadow.to_bits(), whole.shadow.to_bits());
         }
     }
+}
+
+/// The main job's dog-bone with its GC levels (S at dt, L at 4 dt), prepared.
+fn dogbone() -> Prepared {
+    common::prepared(&std::fs::read_to_string("scenarios/dogbone.ron").unwrap())
+}
+
+/// The level views of `parts` of `prep`, each evaluated (macro step / its step) times per
+/// coarse step.
+fn levels_of<'a>(prep: &Prepared, parts: &[Part<'a>]) -> Vec<LevelView<'a>> {
+    let h = prep.stepper.macro_step();
+    parts
+        .iter()
+        .map(|p| LevelView::of(p.domain, (h / p.state.dt).round() as u32))
+        .collect()
 }
 
 /// Check every invariant of `d` on `levels` and return the halos.
@@ -238,15 +250,10 @@ fn box_of_1e5_particles_every_facet_once_one_owner_balanced_halos_consistent() {
 
 #[test]
 fn dogbone_levels_weighted_by_their_evaluations_per_coarse_step() {
-    let text = std::fs::read_to_string("scenarios/dogbone.ron").unwrap();
-    let prep = common::prepared(&text);
-    let h = prep.stepper.macro_step();
+    let prep = dogbone();
     let parts = prep.stepper.parts();
     assert_eq!(parts.len(), 2, "S and L");
-    let levels: Vec<LevelView<'_>> = parts
-        .iter()
-        .map(|p| LevelView::of(p.domain, (h / p.state.dt).round() as u32))
-        .collect();
+    let levels = levels_of(&prep, &parts);
     assert_eq!(levels[0].evaluations, 4, "S at dt, L at 4 dt");
     assert_eq!(levels[1].evaluations, 1);
     let np = prep.scene.model.x0.len();
@@ -283,14 +290,9 @@ fn dogbone_levels_weighted_by_their_evaluations_per_coarse_step() {
 /// cuts through `with_particle_cuts`, the particles in key ranges.
 #[test]
 fn decomposition_from_any_chunk_owners() {
-    let text = std::fs::read_to_string("scenarios/dogbone.ron").unwrap();
-    let prep = common::prepared(&text);
-    let h = prep.stepper.macro_step();
+    let prep = dogbone();
     let parts = prep.stepper.parts();
-    let levels: Vec<LevelView<'_>> = parts
-        .iter()
-        .map(|p| LevelView::of(p.domain, (h / p.state.dt).round() as u32))
-        .collect();
+    let levels = levels_of(&prep, &parts);
     let np = prep.scene.model.x0.len();
     let ranks = 3;
     let owners: Vec<Vec<u32>> = levels

@@ -339,10 +339,8 @@ fn particle_cube(levels: &[LevelView<'_>]) -> MortonCube {
 fn cuts_along(items: &[(u64, u32)], ranks: usize) -> Vec<u64> {
     (1..ranks as u32)
         .map(|r| {
-            items
-                .iter()
-                .find(|&&(_, o)| o >= r)
-                .map_or(u64::MAX, |&(k, _)| k)
+            let first = items.partition_point(|&(_, o)| o < r);
+            items.get(first).map_or(u64::MAX, |&(k, _)| k)
         })
         .collect()
 }
@@ -542,29 +540,17 @@ impl Decomposition {
     /// since the level's particles are in ascending key. The ranges of the ranks tile the
     /// level's particles in rank order.
     pub fn owned_range(&self, level: &LevelView<'_>, rank: u32) -> Option<Range<usize>> {
-        let cuts = self.particle_cuts.as_ref()?;
-        let r = rank as usize;
-        assert!(r < self.ranks, "rank {r} of {} ranks", self.ranks);
-        let key = |p: usize| level.cube.key(level.x0[p]);
-        let first_at = |c: u64| {
-            let (mut lo, mut hi) = (0, level.x0.len());
-            while lo < hi {
-                let mid = (lo + hi) / 2;
-                if key(mid) < c {
-                    lo = mid + 1;
-                } else {
-                    hi = mid;
-                }
-            }
-            lo
-        };
-        let start = if r == 0 { 0 } else { first_at(cuts[r - 1]) };
-        let end = if r + 1 >= self.ranks {
-            level.x0.len()
-        } else {
-            first_at(cuts[r])
-        };
-        Some(start..end.max(start))
+        self.particle_cuts.as_ref()?;
+        assert!(
+            (rank as usize) < self.ranks,
+            "rank {rank} of {} ranks",
+            self.ranks
+        );
+        // With key cuts the owners ascend along the level's numbering.
+        let owner = |&g: &u32| self.particle_owner[g as usize];
+        let start = level.global.partition_point(|g| owner(g) < rank);
+        let end = level.global.partition_point(|g| owner(g) <= rank);
+        Some(start..end)
     }
 
     /// Per level, per facet: the rank that evaluates it (its chunk's owner).

@@ -121,16 +121,13 @@ pub fn from_pieces<const K: usize>(total: usize, pieces: &[TreePiece<K>]) -> [f6
             return p.sum;
         }
         if b - a <= LEAF_CHUNKS {
-            let mut sum = [0.0; K];
-            for c in a..b {
-                let p = find(c)
+            // A leaf cut between ranks: its chunks one by one, in the leaf's own order.
+            return node(a, b, &mut |c| {
+                find(c)
                     .filter(|p| p.chunks.end as usize == c + 1)
-                    .unwrap_or_else(|| panic!("no piece for chunk {c}"));
-                for (s, w) in sum.iter_mut().zip(p.sum) {
-                    *s += w;
-                }
-            }
-            return sum;
+                    .unwrap_or_else(|| panic!("no piece for chunk {c}"))
+                    .sum
+            });
         }
         let m = a + (b - a) / 2;
         let l = eval(a, m, find);

@@ -34,7 +34,7 @@ pub struct Domain {
     /// The local particles in ascending model id ([`Domain::local_particle`]).
     by_model: Vec<u32>,
     /// The cube of the particles' Morton keys: around every particle of the model, so the
-    /// same in every domain of a model ([`Domain::particle_key`]).
+    /// same in every domain of a model ([`Domain::particle_cube`]).
     particle_cube: MortonCube,
     /// Reference positions of the local particles [m].
     pub x0: Vec<DVec3>,
@@ -379,13 +379,8 @@ impl Domain {
             .map(|k| self.by_model[k] as usize)
     }
 
-    /// The Morton key of local particle `p`, in the cube around every particle of the model
-    /// (the local particles are in ascending (key, model id)).
-    pub fn particle_key(&self, p: usize) -> u64 {
-        self.particle_cube.key(self.x0[p])
-    }
-
-    /// The cube of [`Domain::particle_key`].
+    /// The cube of the particles' Morton keys, around every particle of the model: the local
+    /// particles are in ascending (`particle_cube().key(x0[p])`, model id).
     pub fn particle_cube(&self) -> MortonCube {
         self.particle_cube
     }
