@@ -44,8 +44,10 @@
 use crate::cli::Failure;
 use crate::summary_text;
 use ldpm_engine::dist::rebalance::chunk_order;
+use ldpm_engine::dist::sums::{from_pieces, TreePiece};
 use ldpm_engine::dist::{
-    chunks_by_rank, partition, ChunkExchange, ChunkMove, ForcePlan, LevelView, Owners, Rebalance,
+    chunks_by_rank, partition, Advance, ChunkExchange, ChunkMove, ForcePlan, LevelView, OwnerPlan,
+    Owners, Rebalance,
 };
 use ldpm_engine::exec::Exec;
 use ldpm_engine::model::Assembly;
@@ -285,7 +287,37 @@ fn distribute(
         // Rebalancing: a decision every `rebalance_every` macro steps;
         // LDPM_REBALANCE_ROTATE=1 (tests) moves every chunk each time.
         let rotate = std::env::var_os("LDPM_REBALANCE_ROTATE").is_some_and(|v| v == "1");
+        // Owner-computes (each rank advances its own particles, `dist::owner`) where the
+        // stepper and the domains allow it; LDPM_DIST_REPLICATED=1 keeps every particle on
+        // every rank (for comparison).
+        let replicated = std::env::var_os("LDPM_DIST_REPLICATED").is_some_and(|v| v == "1");
+        let owner_computes = !replicated
+            && prep.stepper.owner_computes()
+            && d.particle_cuts.is_some()
+            && parts
+                .iter()
+                .all(|p| !p.domain.has_volumetric_stress() && p.domain.friction.is_empty());
+        if rank == 0 {
+            let why = if owner_computes {
+                "owner-computes: each rank advances the particles it owns and exchanges its halo"
+            } else if replicated {
+                "every rank advances every particle (LDPM_DIST_REPLICATED=1)"
+            } else if !prep.stepper.owner_computes() {
+                "every rank advances every particle (the integrator's passes need every particle's state)"
+            } else {
+                "every rank advances every particle (a friction platen or a law with a volumetric stress needs the whole state)"
+            };
+            eprintln!("distributed: {why}");
+        }
         for ((p, owners), level) in parts.iter().zip(&d.chunk_owner).zip(&levels) {
+            let owned: Option<Vec<Range<usize>>> = owner_computes.then(|| {
+                (0..size as u32)
+                    .map(|r| {
+                        d.owned_range(level, r)
+                            .expect("particles owned by key ranges")
+                    })
+                    .collect()
+            });
             let rebalance = Rebalance {
                 every: rebalance_every,
                 rotate,
@@ -300,6 +332,7 @@ fn distribute(
                 chunk_order(level),
                 rebalance,
                 signal,
+                owned,
             ));
             exchanges.push(x.clone());
             assert!(
@@ -527,6 +560,40 @@ fn counts_and_displs(lens: &[usize], too_many: &str) -> (Vec<Count>, Vec<Count>,
     (lens.iter().map(|&n| count(n)).collect(), displs, at)
 }
 
+/// One `MPI_Alltoallv`: `pack(q, out)` appends what this rank sends rank q, `recv_len(q)` is
+/// how many values it receives from q, `unpack(q, data)` takes them. Returns the values sent
+/// and received (to other ranks).
+fn all_to_all(
+    comm: &SimpleCommunicator,
+    size: usize,
+    pack: &dyn Fn(usize, &mut Vec<f64>),
+    recv_len: &dyn Fn(usize) -> usize,
+    unpack: &mut dyn FnMut(usize, &[f64]),
+) -> (u64, u64) {
+    const TOO_MANY: &str = "a halo exchange moves at most 2^31 - 1 values";
+    let mut send = Vec::new();
+    let mut send_lens = vec![0usize; size];
+    for (q, n) in send_lens.iter_mut().enumerate() {
+        let before = send.len();
+        pack(q, &mut send);
+        *n = send.len() - before;
+    }
+    let recv_lens: Vec<usize> = (0..size).map(recv_len).collect();
+    let (send_counts, send_displs, _) = counts_and_displs(&send_lens, TOO_MANY);
+    let (recv_counts, recv_displs, total) = counts_and_displs(&recv_lens, TOO_MANY);
+    let mut recv = vec![0.0; total];
+    {
+        let part = Partition::new(&send[..], &send_counts[..], &send_displs[..]);
+        let mut rpart = PartitionMut::new(&mut recv[..], &recv_counts[..], &recv_displs[..]);
+        comm.all_to_all_varcount_into(&part, &mut rpart);
+    }
+    for q in 0..size {
+        let at = recv_displs[q] as usize;
+        unpack(q, &recv[at..at + recv_lens[q]]);
+    }
+    (send.len() as u64, total as u64)
+}
+
 /// What the exchange of one domain sends where, a function of the chunk owners (rebuilt when
 /// rebalancing moves chunks).
 struct Layout {
@@ -586,7 +653,20 @@ struct MpiExchange {
     tv_spans: Vec<Range<usize>>,
     /// This rank's signal flag.
     signal: &'static AtomicI32,
+    /// Owner-computes ([`ldpm_engine::dist::owner`]): every rank's particles (ranges in the
+    /// domain's numbering, fixed for the run), this rank's advance, and its exchange lists
+    /// under the current chunk owners. `None`: every rank advances every particle.
+    owner: Option<OwnerComputes>,
     inner: Mutex<Inner>,
+}
+
+/// The owner-computes side of an exchange.
+struct OwnerComputes {
+    owned: Vec<Range<usize>>,
+    /// Per chunk: the particles of the tets its facets read.
+    reads: Vec<Vec<u32>>,
+    advance: Advance,
+    plan: Mutex<OwnerPlan>,
 }
 
 impl MpiExchange {
@@ -600,7 +680,25 @@ impl MpiExchange {
         order: Vec<u32>,
         rebalance: Rebalance,
         signal: &'static AtomicI32,
+        owned: Option<Vec<Range<usize>>>,
     ) -> Self {
+        let owner = owned.map(|owned| {
+            let reads = domain.chunk_tet_particles();
+            let plan = OwnerPlan::new(
+                &domain.assembly,
+                owners,
+                &reads,
+                &owned,
+                domain.ndof,
+                rank as u32,
+            );
+            OwnerComputes {
+                advance: plan.advance.clone(),
+                owned,
+                reads,
+                plan: Mutex::new(plan),
+            }
+        });
         let tv_spans = domain.chunk_tv_spans();
         let layout = Layout::new(&domain.assembly, domain.ndof, owners, size, &tv_spans);
         let total = layout.total(size);
@@ -615,6 +713,7 @@ impl MpiExchange {
             ndof: domain.ndof,
             tv_spans,
             signal,
+            owner,
             inner: Mutex::new(Inner {
                 comm: world.duplicate(),
                 send: Vec::with_capacity(total),
@@ -697,6 +796,16 @@ impl ChunkExchange for MpiExchange {
         let extra = total.saturating_sub(inner.send.capacity());
         inner.send.reserve(extra);
         *self.layout.lock().unwrap_or_else(|e| e.into_inner()) = layout;
+        if let Some(o) = &self.owner {
+            *o.plan.lock().unwrap_or_else(|e| e.into_inner()) = OwnerPlan::new(
+                &self.assembly,
+                &owners,
+                &o.reads,
+                &o.owned,
+                self.ndof,
+                self.rank as u32,
+            );
+        }
     }
 
     fn exchange(
@@ -723,14 +832,36 @@ impl ChunkExchange for MpiExchange {
             stats,
         } = &mut *guard;
         let clock = std::time::Instant::now();
-        let forces = slot_forces.is_some();
+        let mut slot_forces = slot_forces;
+        if let (Some(o), Some(sf)) = (&self.owner, slot_forces.as_deref_mut()) {
+            // Owner-computes: the slots of this rank's chunks on the particles others
+            // advance go to those ranks only.
+            let plan = o.plan.lock().unwrap_or_else(|e| e.into_inner());
+            let mut packed: Vec<Vec<f64>> = vec![Vec::new(); self.size];
+            for (q, out) in packed.iter_mut().enumerate() {
+                plan.pack_slots(q, sf, out);
+            }
+            let (sent, received) = all_to_all(
+                comm,
+                self.size,
+                &|q, out| out.extend_from_slice(&packed[q]),
+                &|q| plan.recv_slots[q].len() * plan.ndof,
+                &mut |q, data| plan.unpack_slots(q, data, sf),
+            );
+            stats.sent += sent;
+            stats.received += received;
+        }
+        // What the all-gather below carries: every chunk's slot forces unless owner-computes
+        // sent them above.
+        let forces = slot_forces.is_some() && self.owner.is_none();
+        let evaluation = slot_forces.is_some();
         // The A ℓ t_V of the facets with a volumetric stress ride with the forces.
         let tv = forces && !facet_tv.is_empty();
         // Every so many force evaluations the chunk times ride along too (rebalancing).
-        let times = forces && self.owners.due();
+        let times = evaluation && self.owners.due();
         send.clear();
         let mine = &chunks[self.rank];
-        if let Some(sf) = &slot_forces {
+        if let Some(sf) = slot_forces.as_deref().filter(|_| forces) {
             plan.pack(self.rank, sf, send);
         }
         if tv {
@@ -762,7 +893,6 @@ impl ChunkExchange for MpiExchange {
             comm.all_gather_varcount_into(&send[..], &mut part);
         }
         let mut agreed = 0;
-        let mut slot_forces = slot_forces;
         let mut nanos = vec![0u64; if times { self.owners.len() } else { 0 }];
         for (r, cs) in chunks.iter().enumerate() {
             let mut pos = displs[r] as usize;
@@ -774,7 +904,7 @@ impl ChunkExchange for MpiExchange {
                 }
             }
             if r != self.rank {
-                if let Some(sf) = slot_forces.as_deref_mut() {
+                if let Some(sf) = slot_forces.as_deref_mut().filter(|_| forces) {
                     let n = plan.len(r);
                     plan.unpack(r, &recv[pos..pos + n], sf);
                     pos += n;
@@ -811,6 +941,101 @@ impl ChunkExchange for MpiExchange {
         stats.sent += send.len() as u64;
         stats.received += (at - send.len()) as u64;
         stats.seconds += clock.elapsed().as_secs_f64();
+    }
+
+    fn advance(&self) -> Option<&Advance> {
+        self.owner.as_ref().map(|o| &o.advance)
+    }
+
+    /// One `MPI_Alltoallv` of the u, θ of the halos.
+    fn halo(&self, u: &mut [f64]) {
+        let o = self
+            .owner
+            .as_ref()
+            .expect("a halo exchange of owner-computes");
+        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let plan = o.plan.lock().unwrap_or_else(|e| e.into_inner());
+        let clock = std::time::Instant::now();
+        let Inner { comm, stats, .. } = &mut *guard;
+        // Packed first: the values received go into the same array.
+        let mut packed: Vec<Vec<f64>> = vec![Vec::new(); self.size];
+        for (q, out) in packed.iter_mut().enumerate() {
+            plan.pack_u(q, u, out);
+        }
+        let (sent, received) = all_to_all(
+            comm,
+            self.size,
+            &|q, out| out.extend_from_slice(&packed[q]),
+            &|q| plan.recv_u[q].len() * plan.ndof,
+            &mut |q, data| plan.unpack_u(q, data, u),
+        );
+        stats.sent += sent;
+        stats.received += received;
+        stats.seconds += clock.elapsed().as_secs_f64();
+    }
+
+    /// One `MPI_Allgatherv` of every rank's tree pieces (5 values each: the chunk range and
+    /// the three sums).
+    fn reduce(&self, total: usize, pieces: &[TreePiece<3>]) -> [f64; 3] {
+        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let clock = std::time::Instant::now();
+        let send: Vec<f64> = pieces
+            .iter()
+            .flat_map(|p| {
+                let [a, b, c] = p.sum;
+                [f64::from(p.chunks.start), f64::from(p.chunks.end), a, b, c]
+            })
+            .collect();
+        let mut lens = vec![0 as Count; self.size];
+        guard
+            .comm
+            .all_gather_into(&(send.len() as Count), &mut lens[..]);
+        let lens: Vec<usize> = lens.iter().map(|&n| n as usize).collect();
+        let (counts, displs, at) = counts_and_displs(&lens, "tree pieces");
+        let mut recv = vec![0.0; at];
+        {
+            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+            guard.comm.all_gather_varcount_into(&send[..], &mut part);
+        }
+        guard.stats.sent += send.len() as u64;
+        guard.stats.received += (at - send.len()) as u64;
+        guard.stats.seconds += clock.elapsed().as_secs_f64();
+        let all: Vec<TreePiece<3>> = recv
+            .chunks_exact(5)
+            .map(|p| TreePiece {
+                chunks: p[0] as u32..p[1] as u32,
+                sum: [p[2], p[3], p[4]],
+            })
+            .collect();
+        from_pieces(total, &all)
+    }
+
+    /// One `MPI_Allgatherv` per array of every rank's owned DOFs.
+    fn gather_owned(&self, arrays: &mut [&mut [f64]]) {
+        let o = self
+            .owner
+            .as_ref()
+            .expect("a state gather of owner-computes");
+        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let nd = self.ndof;
+        let lens: Vec<usize> = o.owned.iter().map(|r| r.len() * nd).collect();
+        let (counts, displs, at) = counts_and_displs(&lens, "a state gather of 2^31 - 1 values");
+        let own = o.advance.owned_dofs(nd);
+        let mut recv = vec![0.0; at];
+        for a in arrays.iter_mut() {
+            assert_eq!(a.len(), at, "the owned DOFs tile the domain");
+            {
+                let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+                guard
+                    .comm
+                    .all_gather_varcount_into(&a[own.clone()], &mut part);
+            }
+            a.copy_from_slice(&recv);
+        }
+        guard.stats.moved += ((at - own.len()) * arrays.len()) as u64;
     }
 
     /// One `MPI_Gatherv` to rank 0 of every rank's chunks' values, in rank order, each rank's

@@ -67,7 +67,7 @@ pub fn initialize(domain: &mut Domain, s: &mut State, t: f64, damping: f64) {
         s.a[k] = (s.f_ext[k] - s.f_int[k]) / domain.mass[k] - damping * s.v[k];
     }
     finish_prescribed(domain, s, t, damping);
-    s.ledger.initial_kinetic = s.shadow_kinetic(&domain.mass);
+    s.ledger.initial_kinetic = domain.kinetic_energies(s).shadow;
 }
 
 /// Stage 1: displacement predictor and half-step velocity; first half of the work increments.
@@ -85,12 +85,12 @@ pub fn predict_gamma(domain: &Domain, s: &mut State, t_new: f64, damping: f64, g
         hv: dt * (1.0 - gamma),
         damping,
     };
-    let par = parallel(domain);
-    let d = dofs(domain, s);
     let w = if damping == 0.0 {
-        reduce(d, par, &|c: Dofs<'_>| predict_chunk::<false>(c, t_new, p))
+        pass(domain, s, &|c: Dofs<'_>| {
+            predict_chunk::<false>(c, t_new, p)
+        })
     } else {
-        reduce(d, par, &|c: Dofs<'_>| predict_chunk::<true>(c, t_new, p))
+        pass(domain, s, &|c: Dofs<'_>| predict_chunk::<true>(c, t_new, p))
     };
     s.ledger.internal_work += 0.5 * w[0];
     s.ledger.external_work += 0.5 * w[1];
@@ -102,6 +102,7 @@ pub fn predict_gamma(domain: &Domain, s: &mut State, t_new: f64, damping: f64, g
 /// [`Domain::external_forces`]), so only the loaded DOFs are rewritten: the same values as
 /// `external_forces`, without clearing the whole vector.
 pub fn evaluate(domain: &mut Domain, s: &mut State, t_new: f64) {
+    domain.halo(&mut s.u);
     domain.internal_forces(&s.u, s.dt, &mut s.f_int);
     for l in &domain.loads {
         s.f_ext[l.dof] = 0.0;
@@ -131,16 +132,20 @@ pub fn correct_gamma(domain: &Domain, s: &mut State, t_new: f64, damping: f64, g
         den: 1.0 / (1.0 + h * damping),
         dt: s.dt,
     };
-    let par = parallel(domain);
-    let d = dofs(domain, s);
     let w = if damping == 0.0 {
-        reduce(d, par, &|c: Dofs<'_>| correct_chunk::<false>(c, t_new, p))
+        pass(domain, s, &|c: Dofs<'_>| {
+            correct_chunk::<false>(c, t_new, p)
+        })
     } else {
-        reduce(d, par, &|c: Dofs<'_>| correct_chunk::<true>(c, t_new, p))
+        pass(domain, s, &|c: Dofs<'_>| correct_chunk::<true>(c, t_new, p))
     };
     s.ledger.internal_work += 0.5 * w[0];
     s.ledger.external_work += 0.5 * w[1];
     if !domain.friction.is_empty() {
+        assert!(
+            domain.advance().is_none(),
+            "friction of a domain advanced by owner-computes"
+        );
         s.ledger.external_work += 0.5 * friction(domain, s, p);
     }
 }
@@ -189,9 +194,7 @@ pub fn damping_work(domain: &Domain, s: &mut State, damping: f64) {
     if damping == 0.0 {
         return;
     }
-    let par = parallel(domain);
-    let d = dofs(domain, s);
-    let w = reduce(d, par, &|c: Dofs<'_>| damping_chunk(c, damping));
+    let w = pass(domain, s, &|c: Dofs<'_>| damping_chunk(c, damping));
     s.ledger.damping_work += 0.5 * w[2];
 }
 
@@ -325,6 +328,48 @@ impl<'a> Dofs<'a> {
             },
         )
     }
+}
+
+/// Apply `chunk` to the DOFs of `domain` and return its sums in the tree's order: to every
+/// DOF ([`reduce`]), or, in an owner-computes run ([`crate::dist::owner`]), to the DOFs this
+/// rank advances, with the sums of the chunks that start in its owned DOFs reduced over the
+/// ranks (a collective; the sums of the DOFs before the first and after the last of those
+/// chunks are another rank's, and dropped here).
+fn pass<F>(domain: &Domain, s: &mut State, chunk: &F) -> Sums
+where
+    F: Fn(Dofs<'_>) -> Sums + Sync,
+{
+    let par = parallel(domain);
+    let Some((x, a)) = domain.exchange().and_then(|x| Some((x, x.advance()?))) else {
+        return reduce(dofs(domain, s), par, chunk);
+    };
+    let n = domain.n_dofs();
+    let dofs_of = a.advanced_dofs(domain.ndof);
+    let (k0, k1) = if a.chunks.is_empty() {
+        (dofs_of.end, dofs_of.end)
+    } else {
+        (
+            a.chunks.start * DOF_CHUNK,
+            (a.chunks.end * DOF_CHUNK).min(n),
+        )
+    };
+    let (_, rest) = dofs(domain, s).split(dofs_of.start);
+    let (head, rest) = rest.split(k0 - dofs_of.start);
+    let (mut mine, rest) = rest.split(k1 - k0);
+    let (tail, _) = rest.split(dofs_of.end - k1);
+    chunk(head);
+    chunk(tail);
+    let mut sums = Vec::with_capacity(a.chunks.len());
+    while mine.len() > 0 {
+        let at = mine.len().min(DOF_CHUNK);
+        let (c, r) = mine.split(at);
+        sums.push(chunk(c));
+        mine = r;
+    }
+    let total = crate::dist::sums::n_chunks(n);
+    let c0 = a.chunks.start;
+    let pieces = crate::dist::sums::pieces(total, a.chunks.clone(), &mut |c| sums[c - c0]);
+    x.reduce(total, &pieces)
 }
 
 /// Apply `chunk` to every chunk of [`DOF_CHUNK`] DOFs of `d` and add up its sums in the fixed

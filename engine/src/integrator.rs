@@ -69,14 +69,11 @@ impl State {
     /// added along a fixed binary tree), an order that depends on the DOF count alone.
     pub fn kinetic_energies(&self, mass: &[f64]) -> KineticEnergies {
         let n = mass.len().min(self.v.len()).min(self.a.len());
-        let [plain, half, shadow] = crate::explicit::chunk_tree(n, &|r: std::ops::Range<usize>| {
+        KineticEnergies::from_sums(crate::explicit::chunk_tree(n, &|r: std::ops::Range<
+            usize,
+        >| {
             self.kinetic_chunk(mass, r)
-        });
-        KineticEnergies {
-            plain: 0.5 * plain,
-            half_step: 0.5 * half,
-            shadow,
-        }
+        }))
     }
 
     /// The sums of one chunk `dofs` of [`State::kinetic_energies`]: Σ m v², Σ m v_{n+½}²,
@@ -125,6 +122,18 @@ pub struct KineticEnergies {
     pub half_step: f64,
     /// ½ vᵀ M v − (Δt²/8) aᵀ M a.
     pub shadow: f64,
+}
+
+impl KineticEnergies {
+    /// The energies from the tree sums of [`State::kinetic_chunk`] (Σ m v², Σ m v_{n+½}²,
+    /// the shadow sum).
+    pub fn from_sums([plain, half, shadow]: [f64; 3]) -> Self {
+        KineticEnergies {
+            plain: 0.5 * plain,
+            half_step: 0.5 * half,
+            shadow,
+        }
+    }
 }
 
 /// One domain and its state, as a stepper exposes it.
@@ -254,6 +263,18 @@ pub trait Stepper: Send {
     fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut crate::model::Domain)) {
         let _ = f;
     }
+    /// Whether every pass of this stepper over a domain's DOFs goes through the explicit
+    /// stages of [`crate::explicit`] alone, so that a distributed run may advance each
+    /// particle on its owner only ([`crate::dist::owner`]; the stepper must then implement
+    /// [`Stepper::gather_state`]). The default: no (every rank advances every particle).
+    fn owner_computes(&self) -> bool {
+        false
+    }
+    /// In an owner-computes distributed run, a collective: complete every part's state from
+    /// the ranks that own it ([`crate::model::Domain::gather_state`]), before the run loop
+    /// reads the whole state (a history row, a snapshot, a checkpoint). The default does
+    /// nothing.
+    fn gather_state(&mut self) {}
 }
 
 impl<S: Stepper + ?Sized> Stepper for Box<S> {
@@ -289,6 +310,12 @@ impl<S: Stepper + ?Sized> Stepper for Box<S> {
     }
     fn restore(&mut self, r: &mut Reader<'_>) -> Result<(), CheckpointError> {
         (**self).restore(r)
+    }
+    fn owner_computes(&self) -> bool {
+        (**self).owner_computes()
+    }
+    fn gather_state(&mut self) {
+        (**self).gather_state()
     }
     fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut crate::model::Domain)) {
         (**self).each_domain_mut(f)

@@ -40,11 +40,13 @@ use glam::DVec3;
 use std::ops::Range;
 
 pub mod forces;
+pub mod owner;
 pub mod quality;
 pub mod rebalance;
 pub mod sums;
 
 pub use forces::ForcePlan;
+pub use owner::{Advance, OwnerPlan};
 pub use rebalance::{ChunkMove, Owners, Rebalance};
 
 /// A distributed run's exchange of chunk results, set on each rank's domains
@@ -111,6 +113,38 @@ pub trait ChunkExchange: Send + Sync {
     /// Switch to the owners decided at an earlier exchange ([`Owners::commit`]) once their
     /// chunks' state has moved, and rebuild what depends on them. The default does nothing.
     fn commit_moves(&self) {}
+
+    /// Owner-computes integration ([`owner`]): what this rank advances of the domain. `None`
+    /// (the default): the rank advances every particle and [`ChunkExchange::exchange`] gives
+    /// it every chunk's slot forces. `Some`: the integrator's per-DOF passes run over
+    /// [`Advance::advanced`] only, [`ChunkExchange::halo`] comes before every force
+    /// evaluation, [`ChunkExchange::exchange`] completes only the slots of the particles the
+    /// rank advances, and every per-DOF sum goes through [`ChunkExchange::reduce`].
+    fn advance(&self) -> Option<&Advance> {
+        None
+    }
+
+    /// Owner-computes, a collective: write into `u` the u, θ of the particles this rank's
+    /// chunks touch but it does not advance, from their owners ([`OwnerPlan::recv_u`]).
+    fn halo(&self, u: &mut [f64]) {
+        let _ = u;
+        unreachable!("halo exchange of a transport without owner-computes");
+    }
+
+    /// Owner-computes, a collective: the tree sum over `total` DOF chunks from every rank's
+    /// `pieces` (its pieces of [`Advance::chunks`], [`sums::pieces`]): the one-process bits.
+    fn reduce(&self, total: usize, pieces: &[sums::TreePiece<3>]) -> [f64; 3] {
+        let _ = (total, pieces);
+        unreachable!("sum reduction of a transport without owner-computes");
+    }
+
+    /// Owner-computes, a collective: complete each of `arrays` (per-DOF arrays of the domain)
+    /// with every rank's values of its owned DOFs ([`Advance::owned_dofs`]), so every rank
+    /// holds the single-process arrays (before a history row, a snapshot or a checkpoint).
+    fn gather_owned(&self, arrays: &mut [&mut [f64]]) {
+        let _ = arrays;
+        unreachable!("state gather of a transport without owner-computes");
+    }
 }
 
 /// Per rank below `ranks`: the chunks `owners` (per chunk, its owner) give it, ascending.

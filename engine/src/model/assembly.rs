@@ -562,6 +562,28 @@ impl Assembly {
             sum(0, f_int);
         }
     }
+
+    /// [`Assembly::sum_forces`] for the particles `particles` only (the ones an
+    /// owner-computes rank advances, [`crate::dist::owner`]); the other forces are left as
+    /// they are. The same bits per particle.
+    pub(crate) fn sum_forces_of(
+        &self,
+        ndof: usize,
+        f_int: &mut [f64],
+        particles: std::ops::Range<usize>,
+    ) {
+        let (offsets, entries, sf) = (
+            &self.part_offsets[..],
+            &self.part_slots[..],
+            &self.slot_f[..],
+        );
+        let block = &mut f_int[particles.start * ndof..particles.end * ndof];
+        if ndof == 6 {
+            sum_slots::<6>(particles.start, block, offsets, entries, sf);
+        } else {
+            sum_slots::<3>(particles.start, block, offsets, entries, sf);
+        }
+    }
 }
 
 /// Copy the DOFs (`N` per particle) of the slots' particles `sp` from `u` into `su`, and zero

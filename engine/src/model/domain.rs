@@ -456,8 +456,63 @@ impl Domain {
                 want,
             );
         }
-        self.assembly.sum_forces(self.ndof, f_int, parallel);
+        match self.advance().map(|a| a.advanced.clone()) {
+            // Owner-computes: the slots of the particles this rank advances are complete.
+            Some(particles) => self.assembly.sum_forces_of(self.ndof, f_int, particles),
+            None => self.assembly.sum_forces(self.ndof, f_int, parallel),
+        }
         self.add_volumetric_forces(f_int);
+    }
+
+    /// In an owner-computes distributed run ([`crate::dist::owner`]): the particles this rank
+    /// advances and the per-DOF chunks it sums. `None`: it advances every particle.
+    pub fn advance(&self) -> Option<&crate::dist::Advance> {
+        self.exchange().and_then(|x| x.advance())
+    }
+
+    /// Before a force evaluation at `u`: in an owner-computes run, the u, θ of the particles
+    /// this rank's chunks touch but it does not advance, from their owners (a collective);
+    /// otherwise nothing (every particle is advanced here).
+    pub fn halo(&self, u: &mut [f64]) {
+        if let Some(x) = self.exchange().filter(|x| x.advance().is_some()) {
+            x.halo(u);
+        }
+    }
+
+    /// The kinetic energies of `s`, this domain's state ([`State::kinetic_energies`]): in an
+    /// owner-computes run, the tree sum of every rank's pieces of its chunks (a collective),
+    /// the same bits.
+    ///
+    /// [`State::kinetic_energies`]: crate::integrator::State::kinetic_energies
+    pub fn kinetic_energies(
+        &self,
+        s: &crate::integrator::State,
+    ) -> crate::integrator::KineticEnergies {
+        let Some((x, a)) = self.exchange().and_then(|x| Some((x, x.advance()?))) else {
+            return s.kinetic_energies(&self.mass);
+        };
+        let n = self.n_dofs();
+        let chunk = crate::explicit::DOF_CHUNK;
+        let total = crate::dist::sums::n_chunks(n);
+        let pieces = crate::dist::sums::pieces(total, a.chunks.clone(), &mut |c| {
+            s.kinetic_chunk(&self.mass, c * chunk..((c + 1) * chunk).min(n))
+        });
+        crate::integrator::KineticEnergies::from_sums(x.reduce(total, &pieces))
+    }
+
+    /// In an owner-computes run: complete the state `s` with every rank's owned DOFs (a
+    /// collective), so that this rank holds the single-process state; otherwise nothing.
+    pub fn gather_state(&self, s: &mut crate::integrator::State) {
+        if let Some(x) = self.exchange().filter(|x| x.advance().is_some()) {
+            x.gather_owned(&mut [
+                &mut s.u,
+                &mut s.v,
+                &mut s.a,
+                &mut s.du,
+                &mut s.f_int,
+                &mut s.reaction,
+            ]);
+        }
     }
 
     /// Called by the run loop between two macro steps ([`crate::integrator::Stepper::each_domain_mut`],
@@ -731,6 +786,27 @@ impl Domain {
         } else {
             &self.facets.tet
         }
+    }
+
+    /// Per chunk, in chunk order: the particles (local ids, ascending) of the tets its facets
+    /// read their volumetric strain ε_V from. A rank that evaluates the chunk needs their u
+    /// current, besides the chunk's slot particles (the halo of owner-computes,
+    /// [`crate::dist::OwnerPlan`]).
+    pub fn chunk_tet_particles(&self) -> Vec<Vec<u32>> {
+        let tets = self.facet_tets();
+        self.chunk_facets()
+            .into_iter()
+            .map(|r| {
+                let mut ps: Vec<u32> = tets[r]
+                    .iter()
+                    .filter(|&&t| t != NO_TET)
+                    .flat_map(|&t| self.tets[t as usize])
+                    .collect();
+                ps.sort_unstable();
+                ps.dedup();
+                ps
+            })
+            .collect()
     }
 
     /// Every chunk of the domain, in chunk order ([`ChunkPlace`]).

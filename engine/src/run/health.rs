@@ -56,8 +56,8 @@ impl Totals {
     pub fn of(parts: &[Part<'_>]) -> Totals {
         let mut t = Totals::default();
         for (i, p) in parts.iter().enumerate() {
-            let (m, s) = (&p.domain.mass, p.state);
-            let k = s.kinetic_energies(m);
+            let s = p.state;
+            let k = p.domain.kinetic_energies(s);
             if i == 0 || k.half_step > t.part_half_max || k.half_step.is_nan() {
                 t.part_half_max = k.half_step;
                 t.part_half_argmax = i;

@@ -675,6 +675,16 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         let (err, why) = health.check(step, t, &stepper.parts(), &tt);
         times.ledger += clock.elapsed().as_secs_f64();
         stopped = why;
+        // An owner-computes distributed run holds the current state of its own particles
+        // only: the whole state is gathered before a row, a snapshot or a checkpoint reads it
+        // (a collective: every rank decides alike, from the same global totals).
+        let snapshot_due = snaps
+            .as_ref()
+            .is_some_and(|s| s.due(step, stopped.is_some()));
+        let checkpoint_due = ck_every > 0 && (step.is_multiple_of(ck_every) || step == n_steps);
+        if scheduled(step) || stopped.is_some() || snapshot_due || checkpoint_due {
+            stepper.gather_state();
+        }
         // A state with a NaN is not recorded: the outputs end at the last finite state.
         let finite = !matches!(stopped, Some((Status::Nan, _)));
         if finite && (scheduled(step) || stopped.is_some()) {
@@ -715,6 +725,8 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         progress.tick(step, t);
     }
     if let Some(name) = cause {
+        // The state reached, whole (the loop stopped before a step that would gather it).
+        stepper.gather_state();
         // The checkpoint first (its row count and monitor statistics are those of the rows
         // written so far), then the row of this step if it was not recorded: the history
         // ends at the state reached, and a restart drops that row and continues as the

@@ -86,6 +86,13 @@ impl Stepper for CentralDifferenceStepper {
     fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut ldpm_engine::model::Domain)) {
         f(&mut self.domain);
     }
+    /// The three explicit stages alone.
+    fn owner_computes(&self) -> bool {
+        true
+    }
+    fn gather_state(&mut self) {
+        self.domain.gather_state(&mut self.state);
+    }
     fn parts(&self) -> Parts<'_> {
         let mut parts = Parts::new();
         parts.push(Part {

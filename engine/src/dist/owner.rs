@@ -1,0 +1,276 @@
+//! Owner-computes integration (DESIGN §11): each rank advances the particles it owns, not
+//! every particle, and exchanges with its neighbours only what their facets and forces need.
+//!
+//! A rank owns one contiguous range of a domain's particles (a Morton key range,
+//! [`super::Decomposition::owned_range`]). Per step of the domain:
+//!
+//! 1. **Predictor** on the DOFs it *advances* ([`Advance::advanced`]): its own particles, and
+//!    the particles of the tail of the last 512-DOF chunk that starts in its range (up to
+//!    ⌈511 / ndof⌉ particles of the next rank). Every chunk of the per-DOF sums' fixed tree
+//!    ([`crate::explicit::chunk_tree`]) then lies whole on the rank that owns its first DOF,
+//!    which sums it as one process does; the few DOFs two ranks advance get the same bits on
+//!    both (the same inputs, the same arithmetic).
+//! 2. **Halo**: the u, θ of the particles its chunks' facets touch but that it does not
+//!    advance come from their owners ([`OwnerPlan::recv_u`], sent as the owner's
+//!    [`OwnerPlan::send_u`]).
+//! 3. **Forces**: it evaluates its chunks; the slot forces of other ranks' chunks on the
+//!    particles it advances come from those ranks ([`OwnerPlan::recv_slots`]); it sums the
+//!    slots of every particle it advances in slot order: the one-process forces.
+//! 4. **Corrector** on the DOFs it advances; every work sum and kinetic energy is the tree's
+//!    sum from every rank's [`crate::dist::sums::TreePiece`]s of the chunks that start in its
+//!    DOF range ([`Advance::chunks`]).
+//!
+//! The state of the particles a rank neither owns nor advances is stale on it; the run loop
+//! gathers the whole state ([`crate::model::Domain::gather_state`]) before it records,
+//! writes a snapshot or a checkpoint. What a rank sends per step is its halo: the u of its
+//! particles its neighbours' facets touch, and the slot forces of its chunks on their
+//! particles — a surface, not the whole model.
+
+use super::sums::{chunks_starting_in, n_chunks};
+use crate::model::Assembly;
+use std::ops::Range;
+
+/// What one rank advances of a domain, and which per-DOF chunk sums it gives.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Advance {
+    /// The local particles it owns.
+    pub owned: Range<usize>,
+    /// The local particles it advances: `owned`, then those of the tail of the last DOF chunk
+    /// that starts in the owned DOFs.
+    pub advanced: Range<usize>,
+    /// The DOF chunks ([`crate::explicit::DOF_CHUNK`] DOFs each) that start in its owned
+    /// DOFs: each lies inside the advanced DOFs.
+    pub chunks: Range<usize>,
+}
+
+impl Advance {
+    /// The advance of a rank that owns the particles `owned` of a domain of `n_particles`
+    /// particles with `ndof` DOFs each.
+    pub fn of(owned: Range<usize>, n_particles: usize, ndof: usize) -> Self {
+        let n = n_particles * ndof;
+        let dofs = owned.start * ndof..owned.end * ndof;
+        let chunks = chunks_starting_in(dofs.clone(), n);
+        let end = if chunks.is_empty() {
+            dofs.end
+        } else {
+            (chunks.end * crate::explicit::DOF_CHUNK).min(n)
+        };
+        Advance {
+            advanced: owned.start..end.div_ceil(ndof).max(owned.end),
+            owned,
+            chunks,
+        }
+    }
+
+    /// The DOFs it advances.
+    pub fn advanced_dofs(&self, ndof: usize) -> Range<usize> {
+        self.advanced.start * ndof..self.advanced.end * ndof
+    }
+
+    /// The DOFs it owns.
+    pub fn owned_dofs(&self, ndof: usize) -> Range<usize> {
+        self.owned.start * ndof..self.owned.end * ndof
+    }
+}
+
+/// The exchanges of one rank of an owner-computes run on one domain: a function of the
+/// assembly, the chunk owners and the particle ranges alone, so the lists of every pair of
+/// ranks agree (what r sends q is what q receives from r, in the same order).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct OwnerPlan {
+    /// This rank.
+    pub rank: u32,
+    /// DOFs per particle.
+    pub ndof: usize,
+    /// What it advances.
+    pub advance: Advance,
+    /// Number of DOF chunks of the domain.
+    pub total_chunks: usize,
+    /// Per rank q: the particles it owns whose u, θ go to q (ascending; empty for itself).
+    pub send_u: Vec<Vec<u32>>,
+    /// Per rank q: the particles whose u, θ come from q (ascending; empty for itself).
+    pub recv_u: Vec<Vec<u32>>,
+    /// Per rank q: the slots of its chunks whose forces go to q.
+    pub send_slots: Vec<Vec<u32>>,
+    /// Per rank q: the slots of q's chunks whose forces come from q.
+    pub recv_slots: Vec<Vec<u32>>,
+}
+
+impl OwnerPlan {
+    /// The plan of `rank` for a domain laid out by `assembly` (`ndof` DOFs per particle, its
+    /// chunks owned by `chunk_owner`) whose particles the ranks own in the ranges `owned`
+    /// (per rank, tiling the particles in rank order). `chunk_reads`: per chunk, the
+    /// particles its facets read besides its slots' (the vertices of their tets,
+    /// [`crate::model::Domain::chunk_tet_particles`]; empty: none).
+    pub fn new(
+        assembly: &Assembly,
+        chunk_owner: &[u32],
+        chunk_reads: &[Vec<u32>],
+        owned: &[Range<usize>],
+        ndof: usize,
+        rank: u32,
+    ) -> Self {
+        let ranks = owned.len();
+        let np = assembly.part_offsets.len() - 1;
+        assert_eq!(
+            chunk_owner.len(),
+            assembly.n_chunks(),
+            "one owner per chunk"
+        );
+        assert!((rank as usize) < ranks, "rank {rank} of {ranks} ranks");
+        let mut at = 0;
+        for (q, r) in owned.iter().enumerate() {
+            assert_eq!(
+                r.start,
+                at,
+                "rank {q}'s particles follow rank {}'s",
+                q.max(1) - 1
+            );
+            at = r.end;
+        }
+        assert_eq!(at, np, "the ranks' particles tile the domain's {np}");
+        let advance: Vec<Advance> = owned
+            .iter()
+            .map(|r| Advance::of(r.clone(), np, ndof))
+            .collect();
+        let owner_of = |p: usize| owned.partition_point(|r| r.end <= p) as u32;
+        let mut slot_rank = vec![u32::MAX; assembly.slot_particle.len()];
+        for (c, &o) in chunk_owner.iter().enumerate() {
+            assert!(
+                (o as usize) < ranks,
+                "chunk {c}: owner {o} of {ranks} ranks"
+            );
+            slot_rank[assembly.chunk_force_span(c, 1)].fill(o);
+        }
+        assert!(
+            chunk_reads.is_empty() || chunk_reads.len() == chunk_owner.len(),
+            "the particles read per chunk, or none"
+        );
+        // Rank q needs the u of the particles its chunks touch that it does not advance.
+        let ghosts_of = |q: u32| -> Vec<u32> {
+            let adv = &advance[q as usize].advanced;
+            let reads = chunk_reads
+                .iter()
+                .zip(chunk_owner)
+                .filter(|&(_, &o)| o == q)
+                .flat_map(|(r, _)| r.iter().copied());
+            let mut g: Vec<u32> = assembly
+                .slot_particle
+                .iter()
+                .zip(&slot_rank)
+                .filter(|&(&p, &o)| o == q && p != u32::MAX)
+                .map(|(&p, _)| p)
+                .chain(reads)
+                .filter(|&p| !adv.contains(&(p as usize)))
+                .collect();
+            g.sort_unstable();
+            g.dedup();
+            g
+        };
+        // The slots of rank `from`'s chunks on the particles rank `to` advances, particle by
+        // particle (ascending), each particle's slots ascending.
+        let slots_between = |from: u32, to: u32| -> Vec<u32> {
+            let off = &assembly.part_offsets;
+            advance[to as usize]
+                .advanced
+                .clone()
+                .flat_map(|p| &assembly.part_slots[off[p] as usize..off[p + 1] as usize])
+                .copied()
+                .filter(|&s| slot_rank[s as usize] == from)
+                .collect()
+        };
+        let mut plan = OwnerPlan {
+            rank,
+            ndof,
+            advance: advance[rank as usize].clone(),
+            total_chunks: n_chunks(np * ndof),
+            send_u: vec![Vec::new(); ranks],
+            recv_u: vec![Vec::new(); ranks],
+            send_slots: vec![Vec::new(); ranks],
+            recv_slots: vec![Vec::new(); ranks],
+        };
+        for p in ghosts_of(rank) {
+            plan.recv_u[owner_of(p as usize) as usize].push(p);
+        }
+        for q in (0..ranks as u32).filter(|&q| q != rank) {
+            plan.send_u[q as usize] = ghosts_of(q)
+                .into_iter()
+                .filter(|&p| owner_of(p as usize) == rank)
+                .collect();
+            plan.send_slots[q as usize] = slots_between(rank, q);
+            plan.recv_slots[q as usize] = slots_between(q, rank);
+        }
+        plan
+    }
+
+    /// Append the u, θ this rank sends rank `q` (from its displacements `u`) to `out`.
+    pub fn pack_u(&self, q: usize, u: &[f64], out: &mut Vec<f64>) {
+        let n = self.ndof;
+        for &p in &self.send_u[q] {
+            out.extend_from_slice(&u[p as usize * n..p as usize * n + n]);
+        }
+    }
+
+    /// Write the u, θ received from rank `q` into `u`.
+    pub fn unpack_u(&self, q: usize, data: &[f64], u: &mut [f64]) {
+        let n = self.ndof;
+        assert_eq!(data.len(), self.recv_u[q].len() * n, "u, θ from rank {q}");
+        for (&p, v) in self.recv_u[q].iter().zip(data.chunks_exact(n)) {
+            u[p as usize * n..p as usize * n + n].copy_from_slice(v);
+        }
+    }
+
+    /// Append the slot forces this rank sends rank `q` (from its slot-force buffer `slot_f`).
+    pub fn pack_slots(&self, q: usize, slot_f: &[f64], out: &mut Vec<f64>) {
+        let n = self.ndof;
+        for &s in &self.send_slots[q] {
+            out.extend_from_slice(&slot_f[s as usize * n..s as usize * n + n]);
+        }
+    }
+
+    /// Write the slot forces received from rank `q` into `slot_f`.
+    pub fn unpack_slots(&self, q: usize, data: &[f64], slot_f: &mut [f64]) {
+        let n = self.ndof;
+        assert_eq!(
+            data.len(),
+            self.recv_slots[q].len() * n,
+            "slot forces from rank {q}"
+        );
+        for (&s, v) in self.recv_slots[q].iter().zip(data.chunks_exact(n)) {
+            slot_f[s as usize * n..s as usize * n + n].copy_from_slice(v);
+        }
+    }
+
+    /// Values this rank sends per step (u, θ of its halo and slot forces).
+    pub fn values_sent(&self) -> usize {
+        let n = self.ndof;
+        self.send_u.iter().map(Vec::len).sum::<usize>() * n
+            + self.send_slots.iter().map(Vec::len).sum::<usize>() * n
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rank_advances_to_the_end_of_its_last_chunk_in_whole_particles() {
+        // 1000 particles × 6 DOFs = 6000 DOFs, 12 chunks (the last of 368 DOFs).
+        let a = Advance::of(100..300, 1000, 6);
+        // DOFs 600..1800: chunks starting there are 2 (1024) and 3 (1536); the last ends at
+        // DOF 2048, inside particle 341 (DOFs 2046..2052).
+        assert_eq!(a.chunks, 2..4);
+        assert_eq!(a.advanced, 100..342);
+        // The last rank: its last chunk ends with the domain.
+        let a = Advance::of(900..1000, 1000, 6);
+        assert_eq!(a.chunks, 11..12);
+        assert_eq!(a.advanced, 900..1000);
+        // A rank inside one chunk starts none and advances only its own.
+        let a = Advance::of(90..100, 1000, 6);
+        assert_eq!(a.chunks, 2..2);
+        assert_eq!(a.advanced, 90..100);
+        // No particles.
+        let a = Advance::of(50..50, 1000, 3);
+        assert!(a.chunks.is_empty() && a.advanced.is_empty());
+    }
+}

@@ -1,0 +1,400 @@
+//! Owner-computes integration without MPI (`ldpm_engine::dist::owner`): threads play the ranks
+//! of a distributed central-difference run in which each rank advances only the particles it
+//! owns (and the tail of its last 512-DOF chunk), receives the u, θ of its ghosts and the slot
+//! forces of other ranks' chunks on its particles, and reduces every per-DOF sum from the
+//! ranks' tree pieces. After every step each rank's ledger and kinetic energies are the
+//! one-process bits, and once gathered (`Domain::gather_state`) its whole state is too; before
+//! the gather, the particles it neither advances nor receives were really left alone.
+
+mod common;
+
+use ldpm_engine::dist::sums::{from_pieces, TreePiece};
+use ldpm_engine::dist::{partition, Advance, ChunkExchange, LevelView, OwnerPlan};
+use ldpm_engine::exec::Exec;
+use ldpm_engine::integrator::{KineticEnergies, Ledger};
+use std::sync::{Arc, Barrier, Mutex};
+
+/// The cracking prism of tests/data/mpi, with mass-proportional damping (every pass of the
+/// integrator: predictor, corrector, damping work), 120 steps.
+const PRISM: &str = include_str!("data/mpi/prism-crack-cd.ron");
+
+fn prism(damping: f64, steps: u32) -> String {
+    PRISM
+        .replace(
+            "CentralDifference(dt: 3e-7)",
+            &format!("CentralDifference(dt: 3e-7, damping: {damping})"),
+        )
+        .replace(
+            "duration: 1.8e-4",
+            &format!("duration: {:e}", 3e-7 * steps as f64),
+        )
+}
+
+/// Collectives among threads that play ranks: every rank calls them at the same point.
+struct Board {
+    posts: Mutex<Vec<Vec<Vec<f64>>>>,
+    barrier: Barrier,
+}
+
+impl Board {
+    fn new(ranks: usize) -> Self {
+        Board {
+            posts: Mutex::new(vec![vec![Vec::new(); ranks]; ranks]),
+            barrier: Barrier::new(ranks),
+        }
+    }
+
+    /// Rank `rank` sends `to[q]` to each rank q; returns what each rank sent it.
+    fn all_to_all(&self, rank: usize, to: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+        self.posts.lock().unwrap()[rank] = to;
+        self.barrier.wait();
+        let got = self
+            .posts
+            .lock()
+            .unwrap()
+            .iter()
+            .map(|from| from[rank].clone())
+            .collect();
+        self.barrier.wait();
+        got
+    }
+
+    fn all_gather(&self, rank: usize, mine: Vec<f64>) -> Vec<Vec<f64>> {
+        let ranks = self.posts.lock().unwrap().len();
+        self.all_to_all(rank, vec![mine; ranks])
+    }
+}
+
+/// One rank of an owner-computes run (what the MPI transport does, through a [`Board`]).
+struct OwnerRank {
+    rank: usize,
+    ranks: usize,
+    owners: Vec<u32>,
+    plan: OwnerPlan,
+    board: Arc<Board>,
+}
+
+impl ChunkExchange for OwnerRank {
+    fn owns(&self, chunk: usize) -> bool {
+        self.owners[chunk] as usize == self.rank
+    }
+    fn advance(&self) -> Option<&Advance> {
+        Some(&self.plan.advance)
+    }
+    fn halo(&self, u: &mut [f64]) {
+        let to: Vec<Vec<f64>> = (0..self.ranks)
+            .map(|q| {
+                let mut out = Vec::new();
+                self.plan.pack_u(q, u, &mut out);
+                out
+            })
+            .collect();
+        for (q, data) in self.board.all_to_all(self.rank, to).iter().enumerate() {
+            self.plan.unpack_u(q, data, u);
+        }
+    }
+    fn exchange(
+        &self,
+        slot_forces: Option<&mut [f64]>,
+        facet_tv: &mut [f64],
+        energy: &mut [f64],
+        with_energy: bool,
+    ) {
+        assert!(facet_tv.is_empty(), "no law with a volumetric stress here");
+        if let Some(sf) = slot_forces {
+            let to: Vec<Vec<f64>> = (0..self.ranks)
+                .map(|q| {
+                    let mut out = Vec::new();
+                    self.plan.pack_slots(q, sf, &mut out);
+                    out
+                })
+                .collect();
+            for (q, data) in self.board.all_to_all(self.rank, to).iter().enumerate() {
+                self.plan.unpack_slots(q, data, sf);
+            }
+        }
+        if with_energy {
+            let mine: Vec<f64> = (0..energy.len())
+                .filter(|&c| self.owns(c))
+                .map(|c| energy[c])
+                .collect();
+            let all = self.board.all_gather(self.rank, mine);
+            let mut pos = vec![0; self.ranks];
+            for (c, e) in energy.iter_mut().enumerate() {
+                let o = self.owners[c] as usize;
+                *e = all[o][pos[o]];
+                pos[o] += 1;
+            }
+        }
+    }
+    fn reduce(&self, total: usize, pieces: &[TreePiece<3>]) -> [f64; 3] {
+        let mine = pieces
+            .iter()
+            .flat_map(|p| {
+                [
+                    p.chunks.start as f64,
+                    p.chunks.end as f64,
+                    p.sum[0],
+                    p.sum[1],
+                    p.sum[2],
+                ]
+            })
+            .collect();
+        let all: Vec<TreePiece<3>> = self
+            .board
+            .all_gather(self.rank, mine)
+            .iter()
+            .flat_map(|v| {
+                v.chunks_exact(5)
+                    .map(|p| TreePiece {
+                        chunks: p[0] as u32..p[1] as u32,
+                        sum: [p[2], p[3], p[4]],
+                    })
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        from_pieces(total, &all)
+    }
+    fn gather_owned(&self, arrays: &mut [&mut [f64]]) {
+        let own = self.plan.advance.owned_dofs(self.plan.ndof);
+        for a in arrays.iter_mut() {
+            let all = self.board.all_gather(self.rank, a[own.clone()].to_vec());
+            let mut at = 0;
+            for v in all {
+                a[at..at + v.len()].copy_from_slice(&v);
+                at += v.len();
+            }
+            assert_eq!(at, a.len(), "the owned DOFs tile the domain");
+        }
+    }
+}
+
+/// What a rank (or the one process) leaves after each step and at the end.
+#[derive(Debug, PartialEq)]
+struct Trace {
+    /// Per step: the ledger and the kinetic energies, as bits.
+    steps: Vec<[u64; 8]>,
+    /// The whole state at the end (u, v, a, du, f_int, reaction), as bits.
+    state: Vec<Vec<u64>>,
+    /// The volumetric strains ε_V of the tets the rank's facets read (all on one process):
+    /// (tet, bits).
+    eps_v: Vec<(u32, u64)>,
+}
+
+fn bits(l: &Ledger, k: &KineticEnergies) -> [u64; 8] {
+    [
+        l.internal_work,
+        l.external_work,
+        l.damping_work,
+        l.interface_work,
+        l.initial_kinetic,
+        k.plain,
+        k.half_step,
+        k.shadow,
+    ]
+    .map(f64::to_bits)
+}
+
+/// Advance `steps` steps (the stored energy with the forces every 7th step, as recorded
+/// steps have it), tracing the ledger and kinetic energies; `before_gather` sees the state
+/// before the final gather.
+fn advance(
+    prep: &mut ldpm_engine::run::Prepared,
+    steps: u32,
+    before_gather: &mut dyn FnMut(&ldpm_engine::run::Prepared),
+) -> Trace {
+    let h = prep.stepper.macro_step();
+    let mut trace = Vec::new();
+    for n in 0..steps {
+        for p in prep.stepper.parts() {
+            p.domain.want_stored_energy(n % 7 == 6);
+        }
+        prep.stepper.advance(n as f64 * h);
+        let parts = prep.stepper.parts();
+        let p = &parts[0];
+        trace.push(bits(&p.state.ledger, &p.domain.kinetic_energies(p.state)));
+    }
+    before_gather(prep);
+    prep.stepper.gather_state();
+    let parts = prep.stepper.parts();
+    let s = parts[0].state;
+    let state = [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.reaction]
+        .iter()
+        .map(|a| a.iter().map(|x| x.to_bits()).collect())
+        .collect();
+    let d = parts[0].domain;
+    let eps = d.volumetric_strains();
+    let tets: Vec<u32> = match d.needed_tets() {
+        Some(t) => t.to_vec(),
+        None => (0..eps.len() as u32).collect(),
+    };
+    Trace {
+        steps: trace,
+        state,
+        eps_v: tets
+            .iter()
+            .map(|&t| (t, eps[t as usize].to_bits()))
+            .collect(),
+    }
+}
+
+/// Per rank: the trace, the particles it neither advanced nor received whose u was still the
+/// initial one before the gather (and how many there were), and the values it sent per step.
+struct RankRun {
+    trace: Trace,
+    untouched: (usize, usize),
+    /// The first (array, DOF) it advances whose value differed from the one process's
+    /// before the gather.
+    advanced_differs: Option<(usize, usize)>,
+    advanced: usize,
+}
+
+fn rank_run(text: &str, rank: usize, ranks: usize, board: Arc<Board>, one: &Trace) -> RankRun {
+    let steps = one.steps.len() as u32;
+    let mut prep = common::prepared(text);
+    assert!(prep.stepper.owner_computes());
+    let u0 = prep.stepper.parts()[0].state.u.clone();
+    let x = {
+        let parts = prep.stepper.parts();
+        let d = parts[0].domain;
+        let level = LevelView::of(d, 1);
+        let dec = partition(&[level], prep.scene.model.x0.len(), ranks);
+        let owned: Vec<_> = (0..ranks as u32)
+            .map(|r| dec.owned_range(&level, r).expect("key ranges"))
+            .collect();
+        let reads = d.chunk_tet_particles();
+        let plan = OwnerPlan::new(
+            &d.assembly,
+            &dec.chunk_owner[0],
+            &reads,
+            &owned,
+            d.ndof,
+            rank as u32,
+        );
+        let x = Arc::new(OwnerRank {
+            rank,
+            ranks,
+            owners: dec.chunk_owner[0].clone(),
+            plan,
+            board,
+        });
+        assert!(d.set_exchange(x.clone()).is_ok());
+        x
+    };
+    prep.stepper.each_domain_mut(&mut |d| d.keep_own_chunks());
+    let plan = x.plan.clone();
+    let mut untouched = (0, 0);
+    let mut advanced_differs = None;
+    let trace = advance(&mut prep, steps, &mut |prep| {
+        // The particles this rank neither advances nor receives kept their initial u.
+        let nd = plan.ndof;
+        let received: std::collections::BTreeSet<u32> =
+            plan.recv_u.iter().flatten().copied().collect();
+        let u = &prep.stepper.parts()[0].state.u;
+        let far: Vec<usize> = (0..u.len() / nd)
+            .filter(|&p| !plan.advance.advanced.contains(&p) && !received.contains(&(p as u32)))
+            .collect();
+        let same = far
+            .iter()
+            .filter(|&&p| u[p * nd..p * nd + nd] == u0[p * nd..p * nd + nd])
+            .count();
+        untouched = (same, far.len());
+        // Every DOF it advances has the one-process bits already (the tail of its last chunk
+        // too, which another rank owns).
+        let s = prep.stepper.parts()[0].state;
+        let dofs = plan.advance.advanced_dofs(nd);
+        for (k, a) in [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.reaction]
+            .iter()
+            .enumerate()
+        {
+            if let Some(i) = (dofs.clone()).find(|&i| a[i].to_bits() != one.state[k][i]) {
+                advanced_differs.get_or_insert((k, i));
+            }
+        }
+    });
+    RankRun {
+        trace,
+        untouched,
+        advanced_differs,
+        advanced: plan.advance.advanced.len(),
+    }
+}
+
+fn play(text: &str, ranks: usize, one: &Trace) -> Vec<RankRun> {
+    let board = Arc::new(Board::new(ranks));
+    std::thread::scope(|s| {
+        let handles: Vec<_> = (0..ranks)
+            .map(|rank| {
+                let board = board.clone();
+                s.spawn(move || {
+                    let exec = Exec::with_threads(1 + rank % 2).unwrap();
+                    exec.install(|| rank_run(text, rank, ranks, board, one))
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
+fn owner_computes_is_the_one_process_run(damping: f64) {
+    let steps = 60;
+    let text = prism(damping, steps);
+    let one = advance(&mut common::prepared(&text), steps, &mut |_| {});
+    // The prism cracks: its facets dissipate (so the material history is exercised).
+    let np = one.state[0].len() / 6;
+    for ranks in [2, 3, 5] {
+        let runs = play(&text, ranks, &one);
+        let advanced: usize = runs.iter().map(|r| r.advanced).sum();
+        for (rank, r) in runs.iter().enumerate() {
+            assert_eq!(r.trace.steps.len(), one.steps.len());
+            for (n, (a, b)) in r.trace.steps.iter().zip(&one.steps).enumerate() {
+                assert_eq!(
+                    a,
+                    b,
+                    "{ranks} ranks, rank {rank}: ledger and kinetic energies after step {}",
+                    n + 1
+                );
+            }
+            for (k, (a, b)) in r.trace.state.iter().zip(&one.state).enumerate() {
+                let first = a.iter().zip(b).position(|(x, y)| x != y);
+                assert_eq!(
+                    first, None,
+                    "{ranks} ranks, rank {rank}: gathered array {k} differs at DOF {first:?}"
+                );
+            }
+            // The tets its facets read had the u of all their vertices: the one-process ε_V.
+            assert!(!r.trace.eps_v.is_empty());
+            for &(t, e) in &r.trace.eps_v {
+                assert_eq!(
+                    e, one.eps_v[t as usize].1,
+                    "{ranks} ranks, rank {rank}: ε_V of tet {t}"
+                );
+            }
+            assert_eq!(
+                r.advanced_differs, None,
+                "{ranks} ranks, rank {rank}: (array, DOF) advanced before the gather"
+            );
+            let (same, far) = r.untouched;
+            assert!(
+                far > 0,
+                "{ranks} ranks, rank {rank}: every particle touched"
+            );
+            assert_eq!(same, far, "{ranks} ranks, rank {rank}: particles it neither advances nor receives were left at their initial u");
+        }
+        // Each particle is advanced once, but for the tails of the ranks' last chunks.
+        assert!(
+            advanced >= np && advanced <= np + ranks * 86,
+            "{advanced} advanced of {np}"
+        );
+    }
+}
+
+#[test]
+fn owner_computes_on_2_3_5_ranks_gives_the_one_process_ledger_and_state() {
+    owner_computes_is_the_one_process_run(0.0);
+}
+
+#[test]
+fn owner_computes_with_damping_gives_the_one_process_ledger_and_state() {
+    owner_computes_is_the_one_process_run(200.0);
+}
