@@ -1,5 +1,15 @@
 //! `ldpm run` on several MPI ranks (feature `mpi`, issue 14): `mpirun -np N ldpm run SCENE`.
 //!
+//! **Owner-computes** (central difference without friction platens or volumetric stresses;
+//! [`ldpm_engine::dist::owner`]): each rank advances only the particles it owns (a Morton key
+//! range), one `MPI_Alltoallv` before each force evaluation brings the u, θ of its ghosts
+//! from their owners, one after it the slot forces of other ranks' chunks on its particles,
+//! and every per-DOF sum is the tree's from every rank's pieces (an `MPI_Allgatherv` of a
+//! few values); the whole state is gathered (`MPI_Allgatherv` of the owned DOFs) only before
+//! a history row, a snapshot or a checkpoint. What follows describes the replicated path,
+//! which the other integrators (and `LDPM_DIST_REPLICATED=1`) take: every rank advances every
+//! particle.
+//!
 //! Every rank loads and prepares the same scene (the same bits: building is deterministic) and
 //! runs the same time loop. The facet work — the force kernels, nearly all of a step — is
 //! divided: each part's assembly chunks are partitioned over the ranks by
@@ -290,7 +300,11 @@ fn distribute(
         // Owner-computes (each rank advances its own particles, `dist::owner`) where the
         // stepper and the domains allow it; LDPM_DIST_REPLICATED=1 keeps every particle on
         // every rank (for comparison).
-        let replicated = std::env::var_os("LDPM_DIST_REPLICATED").is_some_and(|v| v == "1");
+        // Rank 0's environment decides for all (every rank must take the same path).
+        let mut replicated =
+            u8::from(std::env::var_os("LDPM_DIST_REPLICATED").is_some_and(|v| v == "1"));
+        world.process_at_rank(0).broadcast_into(&mut replicated);
+        let replicated = replicated == 1;
         let owner_computes = !replicated
             && prep.stepper.owner_computes()
             && d.particle_cuts.is_some()
@@ -407,6 +421,8 @@ fn distributed(
             t.received += st.received;
             t.seconds += st.seconds;
             t.moved += st.moved;
+            t.gathered += st.gathered;
+            t.gathers += st.gathers;
         }
         eprintln!(
             "distributed: rank 0 per macro step: {:.1} exchanges, {} bytes sent, {} bytes received, {:.3e} s in them",
@@ -415,6 +431,13 @@ fn distributed(
             8 * t.received / taken,
             t.seconds / taken as f64
         );
+        if t.gathers > 0 {
+            eprintln!(
+                "distributed: rank 0 gathered state {} times (the monitors' DOFs before a row; the whole state before a snapshot, a checkpoint or a stop): {} bytes received in all",
+                t.gathers,
+                8 * t.gathered
+            );
+        }
         if args.rebalance_every > 0 {
             let (mut decisions, mut cuts, mut chunks, mut seconds) = (0, 0, 0, 0.0);
             let (mut last, mut max) = (Vec::new(), 0.0f64);
@@ -533,6 +556,10 @@ struct ExchangeStats {
     seconds: f64,
     /// Values received in rebalancing moves and snapshot pieces' state.
     moved: u64,
+    /// Values received in state gathers (owner-computes, before a row, snapshot or
+    /// checkpoint) and their number.
+    gathered: u64,
+    gathers: u64,
 }
 
 /// Held around every MPI call of the exchanges (all domains' alike): at thread level
@@ -1012,8 +1039,10 @@ impl ChunkExchange for MpiExchange {
         from_pieces(total, &all)
     }
 
-    /// One `MPI_Allgatherv` per array of every rank's owned DOFs.
-    fn gather_owned(&self, arrays: &mut [&mut [f64]]) {
+    /// One `MPI_Allgatherv` of every rank's owned DOFs per array; with `only`, one for all
+    /// arrays of the owned DOFs among `only` (a contiguous run of it per rank: the owned
+    /// ranges tile the DOFs in rank order).
+    fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>) {
         let o = self
             .owner
             .as_ref()
@@ -1021,9 +1050,47 @@ impl ChunkExchange for MpiExchange {
         let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
         let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let nd = self.ndof;
-        let lens: Vec<usize> = o.owned.iter().map(|r| r.len() * nd).collect();
-        let (counts, displs, at) = counts_and_displs(&lens, "a state gather of 2^31 - 1 values");
         let own = o.advance.owned_dofs(nd);
+        const TOO_MANY: &str = "a state gather of 2^31 - 1 values";
+        if let Some(only) = only {
+            // Per rank: its run of `only`.
+            let runs: Vec<&[u32]> = o
+                .owned
+                .iter()
+                .map(|r| {
+                    let (a, b) = (r.start * nd, r.end * nd);
+                    let i = only.partition_point(|&d| (d as usize) < a);
+                    let j = only.partition_point(|&d| (d as usize) < b);
+                    &only[i..j]
+                })
+                .collect();
+            let mine = runs[self.rank];
+            let send: Vec<f64> = arrays
+                .iter()
+                .flat_map(|a| mine.iter().map(|&d| a[d as usize]))
+                .collect();
+            let lens: Vec<usize> = runs.iter().map(|r| r.len() * arrays.len()).collect();
+            let (counts, displs, at) = counts_and_displs(&lens, TOO_MANY);
+            let mut recv = vec![0.0; at];
+            {
+                let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+                guard.comm.all_gather_varcount_into(&send[..], &mut part);
+            }
+            for (r, run) in runs.iter().enumerate() {
+                let mut pos = displs[r] as usize;
+                for a in arrays.iter_mut() {
+                    for &d in run.iter() {
+                        a[d as usize] = recv[pos];
+                        pos += 1;
+                    }
+                }
+            }
+            guard.stats.gathered += (at - send.len()) as u64;
+            guard.stats.gathers += 1;
+            return;
+        }
+        let lens: Vec<usize> = o.owned.iter().map(|r| r.len() * nd).collect();
+        let (counts, displs, at) = counts_and_displs(&lens, TOO_MANY);
         let mut recv = vec![0.0; at];
         for a in arrays.iter_mut() {
             assert_eq!(a.len(), at, "the owned DOFs tile the domain");
@@ -1035,7 +1102,8 @@ impl ChunkExchange for MpiExchange {
             }
             a.copy_from_slice(&recv);
         }
-        guard.stats.moved += ((at - own.len()) * arrays.len()) as u64;
+        guard.stats.gathered += ((at - own.len()) * arrays.len()) as u64;
+        guard.stats.gathers += 1;
     }
 
     /// One `MPI_Gatherv` to rank 0 of every rank's chunks' values, in rank order, each rank's

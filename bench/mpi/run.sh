@@ -4,7 +4,9 @@
 # 2 ranks x 1 thread (and CONFIGS="1x1 2x1" for a subset; REBALANCE=N passes --rebalance-every N to the
 # distributed runs, 0 for none, unset for the default); median of REPEAT runs (default 3) of the time loop's wall time (the
 # summary's wall_s, mesh generation and set-up excluded) and rank 0's CPU time in it (cpu_s: on
-# a machine shared with other work the wall time of 2 ranks waits for CPU), with the load. Needs the
+# a machine shared with other work the wall time of 2 ranks waits for CPU), with the load.
+# LDPM_DIST_REPLICATED=1: the distributed runs advance every particle on every rank (the path
+# before owner-computes), for comparison. Needs the
 # feature build: cargo build --release --features mpi. Run from the project root.
 set -euo pipefail
 repeat=${REPEAT:-3}
@@ -25,7 +27,7 @@ for config in ${CONFIGS:-1x1 1x2 2x1}; do
     if [ "$ranks" = 1 ]; then
       /usr/bin/time -f "peak RSS %M kB" "$bin" --threads "$threads" run "$scene" --out "$out" --summary "$out.json" >/dev/null 2>"$out.err"
     else
-      mpirun --oversubscribe -np "$ranks" /usr/bin/time -f "peak RSS %M kB" "$bin" --threads "$threads" run "$scene" --out "$out" --summary "$out.json" ${REBALANCE:+--rebalance-every "$REBALANCE"} >/dev/null 2>"$out.err"
+      mpirun --oversubscribe ${LDPM_DIST_REPLICATED:+-x LDPM_DIST_REPLICATED} -np "$ranks" /usr/bin/time -f "peak RSS %M kB" "$bin" --threads "$threads" run "$scene" --out "$out" --summary "$out.json" ${REBALANCE:+--rebalance-every "$REBALANCE"} >/dev/null 2>"$out.err"
       grep '^distributed' "$out.err" | sed "s/^/  run $k: /"
     fi
     if [ "$k" = 1 ]; then grep '^peak RSS' "$out.err" | sed "s/^/  run $k: /" || true; fi

@@ -272,9 +272,12 @@ pub trait Stepper: Send {
     }
     /// In an owner-computes distributed run, a collective: complete every part's state from
     /// the ranks that own it ([`crate::model::Domain::gather_state`]), before the run loop
-    /// reads the whole state (a history row, a snapshot, a checkpoint). The default does
+    /// reads the whole state (a snapshot, a checkpoint, a stop's message); with `rows` (per
+    /// part, ascending DOFs), only what a history row reads there. The default does
     /// nothing.
-    fn gather_state(&mut self) {}
+    fn gather_state(&mut self, rows: Option<&[Vec<u32>]>) {
+        let _ = rows;
+    }
 }
 
 impl<S: Stepper + ?Sized> Stepper for Box<S> {
@@ -314,8 +317,8 @@ impl<S: Stepper + ?Sized> Stepper for Box<S> {
     fn owner_computes(&self) -> bool {
         (**self).owner_computes()
     }
-    fn gather_state(&mut self) {
-        (**self).gather_state()
+    fn gather_state(&mut self, rows: Option<&[Vec<u32>]>) {
+        (**self).gather_state(rows)
     }
     fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut crate::model::Domain)) {
         (**self).each_domain_mut(f)

@@ -140,9 +140,11 @@ pub trait ChunkExchange: Send + Sync {
 
     /// Owner-computes, a collective: complete each of `arrays` (per-DOF arrays of the domain)
     /// with every rank's values of its owned DOFs ([`Advance::owned_dofs`]), so every rank
-    /// holds the single-process arrays (before a history row, a snapshot or a checkpoint).
-    fn gather_owned(&self, arrays: &mut [&mut [f64]]) {
-        let _ = arrays;
+    /// holds the single-process arrays (before a snapshot or a checkpoint); with `only`
+    /// (ascending DOFs, the same on every rank), at those DOFs only (before a history row:
+    /// the DOFs its monitors read).
+    fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>) {
+        let _ = (arrays, only);
         unreachable!("state gather of a transport without owner-computes");
     }
 }

@@ -146,22 +146,19 @@ impl OwnerPlan {
             chunk_reads.is_empty() || chunk_reads.len() == chunk_owner.len(),
             "the particles read per chunk, or none"
         );
-        // Rank q needs the u of the particles its chunks touch that it does not advance.
+        let chunks_of = super::chunks_by_rank(chunk_owner, ranks);
+        // Rank q needs the u of the particles its chunks touch that it does not advance
+        // (a pass over q's chunks only: every rank's lists cost one pass over the slots).
         let ghosts_of = |q: u32| -> Vec<u32> {
             let adv = &advance[q as usize].advanced;
-            let reads = chunk_reads
+            let mut g: Vec<u32> = chunks_of[q as usize]
                 .iter()
-                .zip(chunk_owner)
-                .filter(|&(_, &o)| o == q)
-                .flat_map(|(r, _)| r.iter().copied());
-            let mut g: Vec<u32> = assembly
-                .slot_particle
-                .iter()
-                .zip(&slot_rank)
-                .filter(|&(&p, &o)| o == q && p != u32::MAX)
-                .map(|(&p, _)| p)
-                .chain(reads)
-                .filter(|&p| !adv.contains(&(p as usize)))
+                .flat_map(|&c| {
+                    let slots = &assembly.slot_particle[assembly.chunk_force_span(c, 1)];
+                    let reads = chunk_reads.get(c).map_or(&[][..], |r| &r[..]);
+                    slots.iter().chain(reads).copied()
+                })
+                .filter(|&p| p != u32::MAX && !adv.contains(&(p as usize)))
                 .collect();
             g.sort_unstable();
             g.dedup();

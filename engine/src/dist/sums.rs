@@ -5,9 +5,9 @@
 //! [`DOF_CHUNK`] DOFs, summed in order within a leaf of at most [`LEAF_CHUNKS`] chunks, leaves
 //! added pairwise (a node of c chunks splits after ⌊c/2⌋). The tree depends on the DOF count
 //! alone. A rank that owns a contiguous range of the DOFs (its particles' Morton key range,
-//! [`super::Decomposition::particle_cuts`]) holds every chunk that starts in its range, once
-//! the ranks after it have sent it the terms of its last chunk's DOFs they own
-//! (a chunk's lanes accumulate term after term, so its sum cannot be split); it then sums
+//! [`super::Decomposition::particle_cuts`]) holds every chunk that starts in its range: under
+//! owner-computes ([`super::owner`]) it also advances the DOFs of its last chunk that the next
+//! rank owns (a chunk's lanes accumulate term after term, so its sum cannot be split); it then sums
 //! the largest tree nodes inside its chunks itself and gives the others a few
 //! [`TreePiece`]s: those nodes, and single chunk sums where its range cuts a leaf (a leaf too
 //! adds chunk after chunk). [`from_pieces`] evaluates the tree from the pieces of every rank:

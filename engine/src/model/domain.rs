@@ -500,19 +500,32 @@ impl Domain {
         crate::integrator::KineticEnergies::from_sums(x.reduce(total, &pieces))
     }
 
-    /// In an owner-computes run: complete the state `s` with every rank's owned DOFs (a
-    /// collective), so that this rank holds the single-process state; otherwise nothing.
-    pub fn gather_state(&self, s: &mut crate::integrator::State) {
-        if let Some(x) = self.exchange().filter(|x| x.advance().is_some()) {
-            x.gather_owned(&mut [
+    /// In an owner-computes run, a collective: complete the state `s` with every rank's
+    /// owned DOFs, so that this rank holds the single-process state, and compute the
+    /// volumetric strains ε_V of its tets again from it (the same bits for the tets its
+    /// chunks read; current now also for those of its snapshot pieces, whose vertices its
+    /// halo need not hold). With `only` (ascending DOFs): u, v and the reactions at those
+    /// DOFs only (what a history row's monitors read). Otherwise nothing.
+    pub fn gather_state(&mut self, s: &mut crate::integrator::State, only: Option<&[u32]>) {
+        let Some(x) = self.exchange().filter(|x| x.advance().is_some()) else {
+            return;
+        };
+        if only.is_some() {
+            x.gather_owned(&mut [&mut s.u, &mut s.v, &mut s.reaction], only);
+            return;
+        }
+        x.gather_owned(
+            &mut [
                 &mut s.u,
                 &mut s.v,
                 &mut s.a,
                 &mut s.du,
                 &mut s.f_int,
                 &mut s.reaction,
-            ]);
-        }
+            ],
+            None,
+        );
+        self.update_volumetric_strains(&s.u, false);
     }
 
     /// Called by the run loop between two macro steps ([`crate::integrator::Stepper::each_domain_mut`],

@@ -600,6 +600,8 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
     // snapshots and checkpoints here; the recorder times its own stages.
     let mut times = profile::TimeBreakdown::default();
     let mut in_steps = 0.0;
+    // What an owner-computes run gathers before a row: the DOFs the monitors read.
+    let row_dofs = rec.tapped_dofs(stepper.parts().len());
     if resumed.is_none() {
         io(
             rec.record(0, 0.0, &*stepper, &Totals::of(&stepper.parts()), 0.0),
@@ -672,18 +674,28 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         t = step as f64 * macro_dt;
         let clock = Instant::now();
         let tt = Totals::of(&stepper.parts());
-        let (err, why) = health.check(step, t, &stepper.parts(), &tt);
+        let (mut err, mut why) = health.check(step, t, &stepper.parts(), &tt);
+        if why.is_some() {
+            // The stop names a particle (the fastest, the first NaN): an owner-computes run
+            // gathers the whole state first (every rank stops alike: the totals are global),
+            // and the check, whose running extremes are maxima, gives the same verdict again.
+            stepper.gather_state(None);
+            (err, why) = health.check(step, t, &stepper.parts(), &tt);
+        }
         times.ledger += clock.elapsed().as_secs_f64();
         stopped = why;
         // An owner-computes distributed run holds the current state of its own particles
-        // only: the whole state is gathered before a row, a snapshot or a checkpoint reads it
-        // (a collective: every rank decides alike, from the same global totals).
+        // only: the whole state is gathered before a snapshot or a checkpoint reads it, the
+        // monitors' DOFs before a row (a collective: every rank decides alike, from the same
+        // global totals).
         let snapshot_due = snaps
             .as_ref()
             .is_some_and(|s| s.due(step, stopped.is_some()));
         let checkpoint_due = ck_every > 0 && (step.is_multiple_of(ck_every) || step == n_steps);
-        if scheduled(step) || stopped.is_some() || snapshot_due || checkpoint_due {
-            stepper.gather_state();
+        if stopped.is_some() || snapshot_due || checkpoint_due {
+            stepper.gather_state(None);
+        } else if scheduled(step) {
+            stepper.gather_state(Some(&row_dofs));
         }
         // A state with a NaN is not recorded: the outputs end at the last finite state.
         let finite = !matches!(stopped, Some((Status::Nan, _)));
@@ -726,7 +738,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
     }
     if let Some(name) = cause {
         // The state reached, whole (the loop stopped before a step that would gather it).
-        stepper.gather_state();
+        stepper.gather_state(None);
         // The checkpoint first (its row count and monitor statistics are those of the rows
         // written so far), then the row of this step if it was not recorded: the history
         // ends at the state reached, and a restart drops that row and continues as the

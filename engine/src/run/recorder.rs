@@ -47,6 +47,11 @@ fn taps_of(
 }
 
 impl MonitorTap {
+    /// The (part, DOF) pairs it reads.
+    fn reads(&self) -> impl Iterator<Item = &(usize, usize)> {
+        self.taps.iter().chain(&self.minus)
+    }
+
     fn new(parts: &[Part<'_>], ndof: usize, m: &ResolvedMonitor) -> Self {
         let sum = matches!(m.kind, MonitorKind::Reaction | MonitorKind::Stress);
         MonitorTap {
@@ -110,6 +115,20 @@ pub(crate) struct Recorder {
 }
 
 impl Recorder {
+    /// Per part of `n_parts`: the DOFs the monitors read, ascending (what an owner-computes
+    /// run gathers before a row, [`crate::integrator::Stepper::gather_state`]).
+    pub fn tapped_dofs(&self, n_parts: usize) -> Vec<Vec<u32>> {
+        let mut out = vec![Vec::new(); n_parts];
+        for &(p, d) in self.taps.iter().flat_map(MonitorTap::reads) {
+            out[p].push(d as u32);
+        }
+        for v in &mut out {
+            v.sort_unstable();
+            v.dedup();
+        }
+        out
+    }
+
     /// A recorder of the ledger, `stepper`'s own columns and `monitors`; `keep` keeps the rows
     /// in memory.
     pub fn new(

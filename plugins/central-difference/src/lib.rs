@@ -90,8 +90,9 @@ impl Stepper for CentralDifferenceStepper {
     fn owner_computes(&self) -> bool {
         true
     }
-    fn gather_state(&mut self) {
-        self.domain.gather_state(&mut self.state);
+    fn gather_state(&mut self, rows: Option<&[Vec<u32>]>) {
+        let only = rows.map(|r| &r[0][..]);
+        self.domain.gather_state(&mut self.state, only);
     }
     fn parts(&self) -> Parts<'_> {
         let mut parts = Parts::new();
