@@ -8,6 +8,11 @@
 //! * on the dog-bone with its two GC levels (fine neck at 4 evaluations per coarse step): the
 //!   work of a rank counts a fine facet 4 times, and every rank has the same work per coarse
 //!   step within 10 %;
+//! * owner-computes plans (`OwnerPlan`) on the box: what r sends s is what s expects from r
+//!   (u, θ and slot forces, in the same order), every ghost is a particle r's chunks touch
+//!   and r does not advance, received from its owner, every slot a rank needs for a particle
+//!   it advances comes from the rank whose chunk holds it, and a rank sends its halo only
+//!   (far fewer values per step than the replicated exchange's);
 //! * the alternative partition (particles by bisection of their Morton order, facets by the
 //!   owner of their particle i) balances as well but splits chunks; both are measured (edge cut,
 //!   imbalance, bytes per rank per step; printed with `--nocapture`).
@@ -15,7 +20,7 @@
 mod common;
 
 use ldpm_engine::dist::quality::{measure, particle_bisection};
-use ldpm_engine::dist::{partition, Decomposition, LevelView};
+use ldpm_engine::dist::{partition, Decomposition, ForcePlan, LevelView, OwnerPlan};
 use ldpm_engine::integrator::Part;
 use ldpm_engine::model::Domain;
 use ldpm_engine::run::Prepared;
@@ -203,6 +208,73 @@ fn check_invariants(d: &Decomposition, levels: &[LevelView<'_>], n_particles: us
     assert_eq!(d.work.iter().sum::<u64>(), total);
 }
 
+/// The owner-computes plans of every rank of `d` on the one level `level` of `domain`.
+fn check_owner_plans(d: &Decomposition, level: &LevelView<'_>, domain: &Domain, ranks: usize) {
+    let a = &domain.assembly;
+    let owned: Vec<_> = (0..ranks as u32)
+        .map(|r| d.owned_range(level, r).unwrap())
+        .collect();
+    let owners = &d.chunk_owner[0];
+    let plans: Vec<OwnerPlan> = (0..ranks as u32)
+        .map(|r| OwnerPlan::new(a, owners, &[], &owned, domain.ndof, r))
+        .collect();
+    // Per slot, the owner of its chunk.
+    let mut slot_rank = vec![u32::MAX; a.slot_particles().len()];
+    for (c, &o) in owners.iter().enumerate() {
+        slot_rank[a.chunk_force_span(c, 1)].fill(o);
+    }
+    let replicated = ForcePlan::new(a, owners, ranks, domain.ndof);
+    for (r, p) in plans.iter().enumerate() {
+        for (q, pq) in plans.iter().enumerate() {
+            assert_eq!(p.send_u[q], pq.recv_u[r], "u from {r} to {q}");
+            assert_eq!(p.send_slots[q], pq.recv_slots[r], "slots from {r} to {q}");
+            for &g in &p.recv_u[q] {
+                assert!(
+                    q != r && owned[q].contains(&(g as usize)),
+                    "ghost {g} of {r} from {q}"
+                );
+                assert!(!p.advance.advanced.contains(&(g as usize)));
+            }
+            for &s in &p.recv_slots[q] {
+                assert_eq!(slot_rank[s as usize], q as u32, "slot {s} of {r} from {q}");
+                let particle = a.slot_particles()[s as usize] as usize;
+                assert!(p.advance.advanced.contains(&particle));
+            }
+        }
+        // Every particle r's chunks touch is advanced by r or received, once.
+        let mut touched: Vec<u32> = (0..owners.len())
+            .filter(|&c| owners[c] as usize == r)
+            .flat_map(|c| a.slot_particles()[a.chunk_force_span(c, 1)].iter().copied())
+            .filter(|&q| q != u32::MAX && !p.advance.advanced.contains(&(q as usize)))
+            .collect();
+        touched.sort_unstable();
+        touched.dedup();
+        let mut received: Vec<u32> = p.recv_u.iter().flatten().copied().collect();
+        received.sort_unstable();
+        assert_eq!(touched, received, "rank {r}'s ghosts");
+        // The halo: far less than the replicated exchange, where a rank receives every
+        // other rank's values.
+        let others: usize = (0..ranks)
+            .filter(|&q| q != r)
+            .map(|q| replicated.len(q))
+            .sum();
+        let received_values: usize = (0..ranks)
+            .map(|q| (p.recv_u[q].len() + p.recv_slots[q].len()) * domain.ndof)
+            .sum();
+        println!(
+            "box {ranks} ranks, rank {r}: owner-computes sends {} and receives {received_values} values per step (replicated: receives {others})",
+            p.values_sent()
+        );
+        if ranks > 1 {
+            assert!(received_values > 0);
+            assert!(
+                4 * received_values < others,
+                "rank {r} of {ranks}: {received_values} vs {others}"
+            );
+        }
+    }
+}
+
 #[test]
 fn box_of_1e5_particles_every_facet_once_one_owner_balanced_halos_consistent() {
     let scene = common::scene(BOX);
@@ -228,6 +300,7 @@ fn box_of_1e5_particles_every_facet_once_one_owner_balanced_halos_consistent() {
         } else {
             assert!(q.edge_cut > 0 && q.edge_cut < q.facets / 2);
         }
+        check_owner_plans(&d, &levels[0], &domain, ranks);
         let (fo, po) = particle_bisection(&levels, model.x0.len(), ranks);
         let alt = measure(&levels, &fo, &po, ranks, domain.ndof);
         println!(

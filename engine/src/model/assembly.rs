@@ -520,6 +520,12 @@ impl Assembly {
         }
     }
 
+    /// Per slot (chunks padded to their range's `pad`): the local particle, `u32::MAX` for
+    /// padding; chunk `c`'s used slots are [`Assembly::chunk_force_span`]`(c, 1)`.
+    pub fn slot_particles(&self) -> &[u32] {
+        &self.slot_particle
+    }
+
     /// The values of chunk `chunk`'s slot forces in the slot-force buffer (`ndof` per used
     /// slot): what its owner sends in a distributed run.
     pub fn chunk_force_span(&self, chunk: usize, ndof: usize) -> std::ops::Range<usize> {
