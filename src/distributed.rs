@@ -1,6 +1,6 @@
 //! `ldpm run` on several MPI ranks (feature `mpi`, issue 14): `mpirun -np N ldpm run SCENE`.
 //!
-//! **Owner-computes** (central difference without friction platens or volumetric stresses;
+//! **Owner-computes** (central difference without a law with a volumetric stress;
 //! [`ldpm_engine::dist::owner`]): each rank advances only the particles it owns (a Morton key
 //! range), one `MPI_Alltoallv` before each force evaluation brings the u, θ of its ghosts
 //! from their owners, one after it the slot forces of other ranks' chunks on its particles,
@@ -308,9 +308,7 @@ fn distribute(
         let owner_computes = !replicated
             && prep.stepper.owner_computes()
             && d.particle_cuts.is_some()
-            && parts
-                .iter()
-                .all(|p| !p.domain.has_volumetric_stress() && p.domain.friction.is_empty());
+            && parts.iter().all(|p| !p.domain.has_volumetric_stress());
         if rank == 0 {
             let why = if owner_computes {
                 "owner-computes: each rank advances the particles it owns and exchanges its halo"
@@ -319,7 +317,7 @@ fn distribute(
             } else if !prep.stepper.owner_computes() {
                 "every rank advances every particle (the integrator's passes need every particle's state)"
             } else {
-                "every rank advances every particle (a friction platen or a law with a volumetric stress needs the whole state)"
+                "every rank advances every particle (a law with a volumetric stress needs the whole state)"
             };
             eprintln!("distributed: {why}");
         }
@@ -1037,6 +1035,25 @@ impl ChunkExchange for MpiExchange {
             })
             .collect();
         from_pieces(total, &all)
+    }
+
+    /// One `MPI_Allgatherv` (the lengths first).
+    fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
+        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
+        let guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let mut lens = vec![0 as Count; self.size];
+        guard.comm.all_gather_into(
+            &Count::try_from(mine.len()).expect("an all-gather of at most 2^31 - 1 values"),
+            &mut lens[..],
+        );
+        let lens: Vec<usize> = lens.iter().map(|&n| n as usize).collect();
+        let (counts, displs, at) = counts_and_displs(&lens, "an all-gather of 2^31 - 1 values");
+        let mut recv = vec![0.0; at];
+        {
+            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+            guard.comm.all_gather_varcount_into(mine, &mut part);
+        }
+        recv
     }
 
     /// One `MPI_Allgatherv` of every rank's owned DOFs per array; with `only`, one for all

@@ -5,7 +5,10 @@
 //! * The dog-bone (shortened: CD 200 steps, GC 100 coarse steps) and a cracking notched prism
 //!   (CD and GC, the ligament cracks: dissipated energy > 0): history.csv on 1, 2 and 3 ranks is
 //!   byte-identical to the single-process run's; so is the bimaterial bar with PrakashHjelmstad,
-//!   and a struck Polymer prism (a law with a volumetric stress), CD and GC.
+//!   and a struck Polymer prism (a law with a volumetric stress), CD and GC, and the prism
+//!   squeezed between friction platens (CD). Central difference runs owner-computes (each rank
+//!   advances its own particles and exchanges its halo) but with the Polymer law; the others
+//!   replicate the particles: rank 0 says which.
 //! * Checkpoints (`output.checkpoint_every`, `--stop-after`) of 2 and 3 ranks are the
 //!   single-process file byte for byte; a restart on 2 ranks, or on one process from a 3-rank
 //!   checkpoint, gives the straight run's history.csv (the prisms CD and GC, Polymer GC).
@@ -93,6 +96,16 @@ fn identical_on_1_2_3_ranks(scene: &str) -> String {
             if scene.contains("-cd") {
                 assert_eq!(kept, facet_work(&stderr)[0], "np {np}: {stderr}");
             }
+            // Central difference advances each particle on its owner, but for a law with a
+            // volumetric stress; the multi-level integrators replicate the particles.
+            let path = if scene.starts_with("polymer-cd") {
+                "distributed: every rank advances every particle (a law with a volumetric stress needs the whole state)"
+            } else if scene.contains("-cd") {
+                "distributed: owner-computes: each rank advances the particles it owns and exchanges its halo"
+            } else {
+                "distributed: every rank advances every particle (the integrator's passes need every particle's state)"
+            };
+            assert!(stderr.contains(path), "np {np}: {stderr}");
             assert!(
                 stderr.contains("distributed: rank 0 resident memory at the end of the time loop"),
                 "np {np}: {stderr}"
@@ -158,6 +171,14 @@ fn dogbone_gravouil_combescure_identical_on_1_2_3_ranks() {
 #[test]
 fn bimaterial_bar_prakash_hjelmstad_identical_on_1_2_3_ranks() {
     identical_on_1_2_3_ranks("bimaterial-ph.ron");
+}
+
+#[test]
+fn prism_between_friction_platens_central_difference_identical_on_1_2_3_ranks() {
+    let h = identical_on_1_2_3_ranks("prism-platens-cd.ron");
+    // Squeezed: the top reaction pushes back (compression), and the facets crack.
+    assert!(last(&h, "F_top") < -1e4, "{h}");
+    assert!(last(&h, "dissipated") > 0.1, "{h}");
 }
 
 #[test]

@@ -15,7 +15,7 @@ use ldpm_engine::integrator::{KineticEnergies, Ledger};
 use std::sync::{Arc, Barrier, Mutex};
 
 /// The cracking prism of tests/data/mpi, with mass-proportional damping (every pass of the
-/// integrator: predictor, corrector, damping work), 120 steps.
+/// integrator: predictor, corrector, damping work), `steps` steps of 0.3 µs.
 const PRISM: &str = include_str!("data/mpi/prism-crack-cd.ron");
 
 fn prism(damping: f64, steps: u32) -> String {
@@ -28,6 +28,20 @@ fn prism(damping: f64, steps: u32) -> String {
             "duration: 1.8e-4",
             &format!("duration: {:e}", 3e-7 * steps as f64),
         )
+}
+
+/// The prism squeezed between two platens with Coulomb friction μ = 0.3 (the top one pushed
+/// down at 2 m/s): the contacts' work terms go through `ChunkExchange::all_gather`, and the
+/// compressed facets read their tets' ε_V.
+fn squeezed_prism(steps: u32) -> String {
+    let text = prism(0.0, steps);
+    let a = text.find("boundary: [").unwrap();
+    let b = a + text[a..].find("],").unwrap() + 2;
+    format!(
+        "{}boundary: [\n        Platen(set: \"bottom\", dof: Z, value: 0.0, friction: 0.3),\n        Platen(set: \"top\", dof: Z, value: -2.0, ramp: 1e-5, friction: 0.3),\n    ],{}",
+        &text[..a],
+        &text[b..]
+    )
 }
 
 /// Collectives among threads that play ranks: every rank calls them at the same point.
@@ -126,6 +140,9 @@ impl ChunkExchange for OwnerRank {
                 pos[o] += 1;
             }
         }
+    }
+    fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
+        self.board.all_gather(self.rank, mine.to_vec()).concat()
     }
     fn reduce(&self, total: usize, pieces: &[TreePiece<3>]) -> [f64; 3] {
         let mine = pieces
@@ -337,9 +354,9 @@ fn play(text: &str, ranks: usize, one: &Trace) -> Vec<RankRun> {
     })
 }
 
-fn owner_computes_is_the_one_process_run(damping: f64) {
+fn owner_computes_is_the_one_process_run(text: &str) {
+    let text = text.to_string();
     let steps = 60;
-    let text = prism(damping, steps);
     let one = advance(&mut common::prepared(&text), steps, &mut |_| {});
     // The prism cracks: its facets dissipate (so the material history is exercised).
     let np = one.state[0].len() / 6;
@@ -392,10 +409,19 @@ fn owner_computes_is_the_one_process_run(damping: f64) {
 
 #[test]
 fn owner_computes_on_2_3_5_ranks_gives_the_one_process_ledger_and_state() {
-    owner_computes_is_the_one_process_run(0.0);
+    owner_computes_is_the_one_process_run(&prism(0.0, 60));
 }
 
 #[test]
 fn owner_computes_with_damping_gives_the_one_process_ledger_and_state() {
-    owner_computes_is_the_one_process_run(200.0);
+    owner_computes_is_the_one_process_run(&prism(200.0, 60));
+}
+
+#[test]
+fn owner_computes_with_friction_platens_gives_the_one_process_ledger_and_state() {
+    let text = squeezed_prism(60);
+    // The platens hold the end faces: the scene really has contacts, and they slide.
+    let prep = common::prepared(&text);
+    assert!(!prep.stepper.parts()[0].domain.friction.is_empty());
+    owner_computes_is_the_one_process_run(&text);
 }

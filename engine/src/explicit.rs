@@ -142,24 +142,63 @@ pub fn correct_gamma(domain: &Domain, s: &mut State, t_new: f64, damping: f64, g
     s.ledger.internal_work += 0.5 * w[0];
     s.ledger.external_work += 0.5 * w[1];
     if !domain.friction.is_empty() {
-        assert!(
-            domain.advance().is_none(),
-            "friction of a domain advanced by owner-computes"
-        );
         s.ledger.external_work += 0.5 * friction(domain, s, p);
     }
 }
 
 /// Coulomb friction of sliding platens (module docs, "Friction"): sets the friction force of
 /// every contact's tangential DOFs at the end of the step, corrects their velocity and
-/// acceleration, and returns Σ f·Δu, twice the second half of its work.
+/// acceleration, and returns Σ f·Δu, twice the second half of its work, summed term after
+/// term in contact order. In an owner-computes run a rank treats the contacts of the
+/// particles it advances, and the terms of those it owns go to every rank
+/// ([`crate::dist::ChunkExchange::all_gather`], a collective), which sums all in contact
+/// order: the one-process bits.
 fn friction(domain: &Domain, s: &mut State, p: Corrector) -> f64 {
+    let Some((x, a)) = domain.exchange().and_then(|x| Some((x, x.advance()?))) else {
+        return contacts(domain, s, p, None, &mut Vec::new());
+    };
+    let mut mine = Vec::new();
+    contacts(domain, s, p, Some(a), &mut mine);
+    let mut terms: Vec<[f64; 3]> = x
+        .all_gather(&mine)
+        .chunks_exact(3)
+        .map(|t| [t[0], t[1], t[2]])
+        .collect();
+    assert_eq!(
+        terms.len(),
+        domain.friction.len(),
+        "every contact's terms once"
+    );
+    terms.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let mut w = 0.0;
+    for [_, t0, t1] in terms {
+        w += t0;
+        w += t1;
+    }
+    w
+}
+
+/// The contacts of [`friction`]: all, or (`only`) those of the particles a rank advances,
+/// appending (contact, f₀Δu₀, f₁Δu₁) to `terms` for those of the particles it owns; returns
+/// Σ f·Δu over the contacts treated.
+fn contacts(
+    domain: &Domain,
+    s: &mut State,
+    p: Corrector,
+    only: Option<&crate::dist::Advance>,
+    terms: &mut Vec<f64>,
+) -> f64 {
     // v = (v_pred + h b) den, a = b − c v with b the acceleration before damping; the next
     // predicted increment Δt v + ½Δt² a vanishes for b = −v_pred k / (h k + ½Δt).
     let k = p.den * (1.0 - 0.5 * p.dt * p.damping);
     let stick = k / (p.h * k + 0.5 * p.dt);
     let mut w = 0.0;
-    for c in &domain.friction {
+    for (index, c) in domain.friction.iter().enumerate() {
+        let particle = c.normal / domain.ndof;
+        if only.is_some_and(|a| !a.advanced.contains(&particle)) {
+            continue;
+        }
+        let mut t = [0.0; 2];
         let press = (-c.outward * s.reaction[c.normal]).max(0.0);
         let bound = c.mu * press;
         let mut a_free = [0.0; 2];
@@ -182,7 +221,11 @@ fn friction(domain: &Domain, s: &mut State, p: Corrector) -> f64 {
             s.v[d] = v;
             s.a[d] = b - p.damping * v;
             s.f_ext[d] += f[j];
-            w += f[j] * s.du[d];
+            t[j] = f[j] * s.du[d];
+            w += t[j];
+        }
+        if only.is_some_and(|a| a.owned.contains(&particle)) {
+            terms.extend([index as f64, t[0], t[1]]);
         }
     }
     w

@@ -138,6 +138,13 @@ pub trait ChunkExchange: Send + Sync {
         unreachable!("sum reduction of a transport without owner-computes");
     }
 
+    /// Owner-computes, a collective: every rank's `mine`, concatenated in rank order (the
+    /// friction contacts' work terms, [`crate::explicit`]).
+    fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
+        let _ = mine;
+        unreachable!("all-gather of a transport without owner-computes");
+    }
+
     /// Owner-computes, a collective: complete each of `arrays` (per-DOF arrays of the domain)
     /// with every rank's values of its owned DOFs ([`Advance::owned_dofs`]), so every rank
     /// holds the single-process arrays (before a snapshot or a checkpoint); with `only`
