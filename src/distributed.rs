@@ -1,6 +1,6 @@
 //! `ldpm run` on several MPI ranks (feature `mpi`, issue 14): `mpirun -np N ldpm run SCENE`.
 //!
-//! **Owner-computes** (central difference without a law with a volumetric stress;
+//! **Owner-computes** (central difference, every material and boundary;
 //! [`ldpm_engine::dist::owner`]): each rank advances only the particles it owns (a Morton key
 //! range), one `MPI_Alltoallv` before each force evaluation brings the u, θ of its ghosts
 //! from their owners, one after it the slot forces of other ranks' chunks on its particles,
@@ -57,7 +57,7 @@ use ldpm_engine::dist::rebalance::chunk_order;
 use ldpm_engine::dist::sums::{from_pieces, TreePiece};
 use ldpm_engine::dist::{
     chunks_by_rank, partition, Advance, ChunkExchange, ChunkMove, ForcePlan, LevelView, OwnerPlan,
-    Owners, Rebalance,
+    Owners, Reads, Rebalance,
 };
 use ldpm_engine::exec::Exec;
 use ldpm_engine::model::Assembly;
@@ -305,19 +305,15 @@ fn distribute(
             u8::from(std::env::var_os("LDPM_DIST_REPLICATED").is_some_and(|v| v == "1"));
         world.process_at_rank(0).broadcast_into(&mut replicated);
         let replicated = replicated == 1;
-        let owner_computes = !replicated
-            && prep.stepper.owner_computes()
-            && d.particle_cuts.is_some()
-            && parts.iter().all(|p| !p.domain.has_volumetric_stress());
+        let owner_computes =
+            !replicated && prep.stepper.owner_computes() && d.particle_cuts.is_some();
         if rank == 0 {
             let why = if owner_computes {
                 "owner-computes: each rank advances the particles it owns and exchanges its halo"
             } else if replicated {
                 "every rank advances every particle (LDPM_DIST_REPLICATED=1)"
-            } else if !prep.stepper.owner_computes() {
-                "every rank advances every particle (the integrator's passes need every particle's state)"
             } else {
-                "every rank advances every particle (a law with a volumetric stress needs the whole state)"
+                "every rank advances every particle (the integrator's passes need every particle's state)"
             };
             eprintln!("distributed: {why}");
         }
@@ -689,7 +685,7 @@ struct MpiExchange {
 struct OwnerComputes {
     owned: Vec<Range<usize>>,
     /// Per chunk: the particles of the tets its facets read.
-    reads: Vec<Vec<u32>>,
+    reads: Reads,
     advance: Advance,
     plan: Mutex<OwnerPlan>,
 }
@@ -708,7 +704,7 @@ impl MpiExchange {
         owned: Option<Vec<Range<usize>>>,
     ) -> Self {
         let owner = owned.map(|owned| {
-            let reads = domain.chunk_tet_particles();
+            let reads = Reads::of(domain);
             let plan = OwnerPlan::new(
                 &domain.assembly,
                 owners,
@@ -862,16 +858,22 @@ impl ChunkExchange for MpiExchange {
             // Owner-computes: the slots of this rank's chunks on the particles others
             // advance go to those ranks only.
             let plan = o.plan.lock().unwrap_or_else(|e| e.into_inner());
+            // With them, the A ℓ t_V of the facets of the tets at those particles.
             let mut packed: Vec<Vec<f64>> = vec![Vec::new(); self.size];
             for (q, out) in packed.iter_mut().enumerate() {
                 plan.pack_slots(q, sf, out);
+                plan.pack_tv(q, facet_tv, out);
             }
             let (sent, received) = all_to_all(
                 comm,
                 self.size,
                 &|q, out| out.extend_from_slice(&packed[q]),
-                &|q| plan.recv_slots[q].len() * plan.ndof,
-                &mut |q, data| plan.unpack_slots(q, data, sf),
+                &|q| plan.recv_slots[q].len() * plan.ndof + plan.recv_tv[q].len(),
+                &mut |q, data| {
+                    let (slots, tv) = data.split_at(plan.recv_slots[q].len() * plan.ndof);
+                    plan.unpack_slots(q, slots, sf);
+                    plan.unpack_tv(q, tv, facet_tv);
+                },
             );
             stats.sent += sent;
             stats.received += received;

@@ -9,7 +9,7 @@
 mod common;
 
 use ldpm_engine::dist::sums::{from_pieces, TreePiece};
-use ldpm_engine::dist::{partition, Advance, ChunkExchange, LevelView, OwnerPlan};
+use ldpm_engine::dist::{partition, Advance, ChunkExchange, LevelView, OwnerPlan, Reads};
 use ldpm_engine::exec::Exec;
 use ldpm_engine::integrator::{KineticEnergies, Ledger};
 use std::sync::{Arc, Barrier, Mutex};
@@ -114,17 +114,19 @@ impl ChunkExchange for OwnerRank {
         energy: &mut [f64],
         with_energy: bool,
     ) {
-        assert!(facet_tv.is_empty(), "no law with a volumetric stress here");
         if let Some(sf) = slot_forces {
             let to: Vec<Vec<f64>> = (0..self.ranks)
                 .map(|q| {
                     let mut out = Vec::new();
                     self.plan.pack_slots(q, sf, &mut out);
+                    self.plan.pack_tv(q, facet_tv, &mut out);
                     out
                 })
                 .collect();
             for (q, data) in self.board.all_to_all(self.rank, to).iter().enumerate() {
-                self.plan.unpack_slots(q, data, sf);
+                let (slots, tv) = data.split_at(self.plan.recv_slots[q].len() * self.plan.ndof);
+                self.plan.unpack_slots(q, slots, sf);
+                self.plan.unpack_tv(q, tv, facet_tv);
             }
         }
         if with_energy {
@@ -280,7 +282,7 @@ fn rank_run(text: &str, rank: usize, ranks: usize, board: Arc<Board>, one: &Trac
         let owned: Vec<_> = (0..ranks as u32)
             .map(|r| dec.owned_range(&level, r).expect("key ranges"))
             .collect();
-        let reads = d.chunk_tet_particles();
+        let reads = Reads::of(d);
         let plan = OwnerPlan::new(
             &d.assembly,
             &dec.chunk_owner[0],
@@ -424,4 +426,16 @@ fn owner_computes_with_friction_platens_gives_the_one_process_ledger_and_state()
     let prep = common::prepared(&text);
     assert!(!prep.stepper.parts()[0].domain.friction.is_empty());
     owner_computes_is_the_one_process_run(&text);
+}
+
+/// The Polymer prism of tests/data/mpi struck at 40 m/s: a law with a volumetric stress, whose
+/// tet forces read the A ℓ t_V of every facet of the tets at a rank's particles (sent by their
+/// chunks' owners with the slot forces).
+#[test]
+fn owner_computes_with_a_volumetric_stress_gives_the_one_process_ledger_and_state() {
+    let text = include_str!("data/mpi/polymer-cd.ron");
+    assert!(common::prepared(text).stepper.parts()[0]
+        .domain
+        .has_volumetric_stress());
+    owner_computes_is_the_one_process_run(text);
 }

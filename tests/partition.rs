@@ -20,7 +20,7 @@
 mod common;
 
 use ldpm_engine::dist::quality::{measure, particle_bisection};
-use ldpm_engine::dist::{partition, Decomposition, ForcePlan, LevelView, OwnerPlan};
+use ldpm_engine::dist::{partition, Decomposition, ForcePlan, LevelView, OwnerPlan, Reads};
 use ldpm_engine::integrator::Part;
 use ldpm_engine::model::Domain;
 use ldpm_engine::run::Prepared;
@@ -216,7 +216,7 @@ fn check_owner_plans(d: &Decomposition, level: &LevelView<'_>, domain: &Domain, 
         .collect();
     let owners = &d.chunk_owner[0];
     let plans: Vec<OwnerPlan> = (0..ranks as u32)
-        .map(|r| OwnerPlan::new(a, owners, &[], &owned, domain.ndof, r))
+        .map(|r| OwnerPlan::new(a, owners, &Reads::default(), &owned, domain.ndof, r))
         .collect();
     // Per slot, the owner of its chunk.
     let mut slot_rank = vec![u32::MAX; a.slot_particles().len()];

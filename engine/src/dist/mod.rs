@@ -46,7 +46,7 @@ pub mod rebalance;
 pub mod sums;
 
 pub use forces::ForcePlan;
-pub use owner::{Advance, OwnerPlan};
+pub use owner::{Advance, OwnerPlan, Reads};
 pub use rebalance::{ChunkMove, Owners, Rebalance};
 
 /// A distributed run's exchange of chunk results, set on each rank's domains

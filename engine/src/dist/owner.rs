@@ -73,6 +73,41 @@ impl Advance {
     }
 }
 
+/// What a domain's facets read besides their slots' particles, for [`OwnerPlan::new`] (a
+/// rank keeps it to rebuild its plan when chunks move).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Reads {
+    /// Per chunk: the particles of the tets its facets read ε_V from
+    /// ([`crate::model::Domain::chunk_tet_particles`]; empty: none).
+    pub chunk_particles: Vec<Vec<u32>>,
+    /// Per facet: the tet whose volumetric forces its A ℓ t_V enters (a facet of a law with a
+    /// volumetric stress), else [`crate::mesh::NO_TET`]; empty when no law has one.
+    pub facet_tet: Vec<u32>,
+    /// The tets' particles (local ids; empty when `facet_tet` is).
+    pub tets: Vec<[u32; 4]>,
+    /// Per chunk: its facet range (empty when `facet_tet` is).
+    pub chunk_facets: Vec<Range<usize>>,
+}
+
+impl Reads {
+    /// The reads of `domain` (before [`crate::model::Domain::keep_own_chunks`] or after).
+    pub fn of(domain: &crate::model::Domain) -> Self {
+        let chunk_particles = domain.chunk_tet_particles();
+        if !domain.has_volumetric_stress() {
+            return Reads {
+                chunk_particles,
+                ..Reads::default()
+            };
+        }
+        Reads {
+            chunk_particles,
+            facet_tet: domain.volumetric_facet_tets(),
+            tets: domain.tet_vertices().to_vec(),
+            chunk_facets: domain.chunk_facets(),
+        }
+    }
+}
+
 /// The exchanges of one rank of an owner-computes run on one domain: a function of the
 /// assembly, the chunk owners and the particle ranges alone, so the lists of every pair of
 /// ranks agree (what r sends q is what q receives from r, in the same order).
@@ -94,22 +129,27 @@ pub struct OwnerPlan {
     pub send_slots: Vec<Vec<u32>>,
     /// Per rank q: the slots of q's chunks whose forces come from q.
     pub recv_slots: Vec<Vec<u32>>,
+    /// Per rank q: the facets of its chunks (ascending) whose A ℓ t_V go to q: those of the
+    /// tets at a particle q advances (a law with a volumetric stress; empty otherwise).
+    pub send_tv: Vec<Vec<u32>>,
+    /// Per rank q: the facets of q's chunks whose A ℓ t_V come from q.
+    pub recv_tv: Vec<Vec<u32>>,
 }
 
 impl OwnerPlan {
     /// The plan of `rank` for a domain laid out by `assembly` (`ndof` DOFs per particle, its
     /// chunks owned by `chunk_owner`) whose particles the ranks own in the ranges `owned`
-    /// (per rank, tiling the particles in rank order). `chunk_reads`: per chunk, the
-    /// particles its facets read besides its slots' (the vertices of their tets,
-    /// [`crate::model::Domain::chunk_tet_particles`]; empty: none).
+    /// (per rank, tiling the particles in rank order), its facets reading `reads` besides
+    /// their slots.
     pub fn new(
         assembly: &Assembly,
         chunk_owner: &[u32],
-        chunk_reads: &[Vec<u32>],
+        reads: &Reads,
         owned: &[Range<usize>],
         ndof: usize,
         rank: u32,
     ) -> Self {
+        let chunk_reads = &reads.chunk_particles[..];
         let ranks = owned.len();
         let np = assembly.part_offsets.len() - 1;
         assert_eq!(
@@ -185,7 +225,42 @@ impl OwnerPlan {
             recv_u: vec![Vec::new(); ranks],
             send_slots: vec![Vec::new(); ranks],
             recv_slots: vec![Vec::new(); ranks],
+            send_tv: vec![Vec::new(); ranks],
+            recv_tv: vec![Vec::new(); ranks],
         };
+        if !reads.facet_tet.is_empty() {
+            // Per tet: the ranks that advance one of its particles (ascending, each once).
+            let mut tet_ranks: Vec<Vec<u32>> = vec![Vec::new(); reads.tets.len()];
+            for (t, rs) in tet_ranks.iter_mut().enumerate() {
+                for &p in &reads.tets[t] {
+                    for (q, a) in advance.iter().enumerate() {
+                        if a.advanced.contains(&(p as usize)) && !rs.contains(&(q as u32)) {
+                            rs.push(q as u32);
+                        }
+                    }
+                }
+                rs.sort_unstable();
+            }
+            for (c, facets) in reads.chunk_facets.iter().enumerate() {
+                let o = chunk_owner[c];
+                for f in facets.clone() {
+                    let t = reads.facet_tet[f];
+                    if t == crate::mesh::NO_TET {
+                        continue;
+                    }
+                    for &q in &tet_ranks[t as usize] {
+                        if q == o {
+                            continue;
+                        }
+                        if o == rank {
+                            plan.send_tv[q as usize].push(f as u32);
+                        } else if q == rank {
+                            plan.recv_tv[o as usize].push(f as u32);
+                        }
+                    }
+                }
+            }
+        }
         for p in ghosts_of(rank) {
             plan.recv_u[owner_of(p as usize) as usize].push(p);
         }
@@ -238,11 +313,25 @@ impl OwnerPlan {
         }
     }
 
-    /// Values this rank sends per step (u, θ of its halo and slot forces).
+    /// Append the A ℓ t_V this rank sends rank `q` (from the domain's per-facet buffer).
+    pub fn pack_tv(&self, q: usize, facet_tv: &[f64], out: &mut Vec<f64>) {
+        out.extend(self.send_tv[q].iter().map(|&f| facet_tv[f as usize]));
+    }
+
+    /// Write the A ℓ t_V received from rank `q` into the per-facet buffer.
+    pub fn unpack_tv(&self, q: usize, data: &[f64], facet_tv: &mut [f64]) {
+        assert_eq!(data.len(), self.recv_tv[q].len(), "A ℓ t_V from rank {q}");
+        for (&f, &v) in self.recv_tv[q].iter().zip(data) {
+            facet_tv[f as usize] = v;
+        }
+    }
+
+    /// Values this rank sends per force evaluation (u, θ of its halo, slot forces, A ℓ t_V).
     pub fn values_sent(&self) -> usize {
         let n = self.ndof;
         self.send_u.iter().map(Vec::len).sum::<usize>() * n
             + self.send_slots.iter().map(Vec::len).sum::<usize>() * n
+            + self.send_tv.iter().map(Vec::len).sum::<usize>()
     }
 }
 

@@ -822,6 +822,24 @@ impl Domain {
             .collect()
     }
 
+    /// Per facet (domain order): its tet when its law has a volumetric stress (its A ℓ t_V
+    /// enters that tet's forces), else [`NO_TET`].
+    pub fn volumetric_facet_tets(&self) -> Vec<u32> {
+        let tets = self.facet_tets();
+        let mut out = vec![NO_TET; tets.len()];
+        for r in &self.ranges {
+            if self.materials[r.material].has_volumetric_stress() {
+                out[r.start..r.end].copy_from_slice(&tets[r.start..r.end]);
+            }
+        }
+        out
+    }
+
+    /// The particles of every tet (local ids).
+    pub fn tet_vertices(&self) -> &[[u32; 4]] {
+        &self.tets
+    }
+
     /// Every chunk of the domain, in chunk order ([`ChunkPlace`]).
     fn chunks(&self) -> Vec<ChunkPlace> {
         let chunk = self.assembly.chunk;
