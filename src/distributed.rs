@@ -427,7 +427,7 @@ fn distributed(
         );
         if t.gathers > 0 {
             eprintln!(
-                "distributed: rank 0 gathered state {} times (the monitors' DOFs before a row; the whole state before a snapshot, a checkpoint or a stop): {} bytes received in all",
+                "distributed: rank 0 gathered state {} times (the monitors' DOFs before a row and the whole state before a checkpoint, to rank 0; the whole state before a snapshot or a stop, to every rank): {} bytes received in all",
                 t.gathers,
                 8 * t.gathered
             );
@@ -1058,10 +1058,10 @@ impl ChunkExchange for MpiExchange {
         recv
     }
 
-    /// One `MPI_Allgatherv` of every rank's owned DOFs per array; with `only`, one for all
-    /// arrays of the owned DOFs among `only` (a contiguous run of it per rank: the owned
-    /// ranges tile the DOFs in rank order).
-    fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>) {
+    /// One `MPI_Allgatherv` (`to_root`: `MPI_Gatherv` to rank 0) of every rank's owned DOFs
+    /// of all `arrays`, or with `only`, of its DOFs among `only` (a contiguous run of it per
+    /// rank: the owned ranges tile the DOFs in rank order).
+    fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>, to_root: bool) {
         let o = self
             .owner
             .as_ref()
@@ -1069,59 +1069,52 @@ impl ChunkExchange for MpiExchange {
         let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
         let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let nd = self.ndof;
-        let own = o.advance.owned_dofs(nd);
-        const TOO_MANY: &str = "a state gather of 2^31 - 1 values";
-        if let Some(only) = only {
-            // Per rank: its run of `only`.
-            let runs: Vec<&[u32]> = o
-                .owned
-                .iter()
-                .map(|r| {
-                    let (a, b) = (r.start * nd, r.end * nd);
-                    let i = only.partition_point(|&d| (d as usize) < a);
-                    let j = only.partition_point(|&d| (d as usize) < b);
-                    &only[i..j]
-                })
-                .collect();
-            let mine = runs[self.rank];
-            let send: Vec<f64> = arrays
-                .iter()
-                .flat_map(|a| mine.iter().map(|&d| a[d as usize]))
-                .collect();
-            let lens: Vec<usize> = runs.iter().map(|r| r.len() * arrays.len()).collect();
-            let (counts, displs, at) = counts_and_displs(&lens, TOO_MANY);
-            let mut recv = vec![0.0; at];
-            {
-                let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
-                guard.comm.all_gather_varcount_into(&send[..], &mut part);
-            }
-            for (r, run) in runs.iter().enumerate() {
-                let mut pos = displs[r] as usize;
-                for a in arrays.iter_mut() {
-                    for &d in run.iter() {
-                        a[d as usize] = recv[pos];
-                        pos += 1;
+        // Per rank: the DOFs it sends, in order (a run of `only`, or its owned range).
+        let runs: Vec<Vec<usize>> = o
+            .owned
+            .iter()
+            .map(|r| {
+                let (a, b) = (r.start * nd, r.end * nd);
+                match only {
+                    Some(only) => {
+                        let i = only.partition_point(|&d| (d as usize) < a);
+                        let j = only.partition_point(|&d| (d as usize) < b);
+                        only[i..j].iter().map(|&d| d as usize).collect()
                     }
+                    None => (a..b).collect(),
                 }
-            }
-            guard.stats.gathered += (at - send.len()) as u64;
-            guard.stats.gathers += 1;
+            })
+            .collect();
+        let send: Vec<f64> = arrays
+            .iter()
+            .flat_map(|a| runs[self.rank].iter().map(|&d| a[d]))
+            .collect();
+        let lens: Vec<usize> = runs.iter().map(|r| r.len() * arrays.len()).collect();
+        let (counts, displs, at) = counts_and_displs(&lens, "a state gather of 2^31 - 1 values");
+        let root = guard.comm.process_at_rank(0);
+        if to_root && self.rank != 0 {
+            root.gather_varcount_into(&send[..]);
             return;
         }
-        let lens: Vec<usize> = o.owned.iter().map(|r| r.len() * nd).collect();
-        let (counts, displs, at) = counts_and_displs(&lens, TOO_MANY);
         let mut recv = vec![0.0; at];
-        for a in arrays.iter_mut() {
-            assert_eq!(a.len(), at, "the owned DOFs tile the domain");
-            {
-                let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
-                guard
-                    .comm
-                    .all_gather_varcount_into(&a[own.clone()], &mut part);
+        {
+            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+            if to_root {
+                root.gather_varcount_into_root(&send[..], &mut part);
+            } else {
+                guard.comm.all_gather_varcount_into(&send[..], &mut part);
             }
-            a.copy_from_slice(&recv);
         }
-        guard.stats.gathered += ((at - own.len()) * arrays.len()) as u64;
+        for (r, run) in runs.iter().enumerate() {
+            let mut pos = displs[r] as usize;
+            for a in arrays.iter_mut() {
+                for &d in run {
+                    a[d] = recv[pos];
+                    pos += 1;
+                }
+            }
+        }
+        guard.stats.gathered += (at - send.len()) as u64;
         guard.stats.gathers += 1;
     }
 

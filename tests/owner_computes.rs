@@ -174,8 +174,11 @@ impl ChunkExchange for OwnerRank {
             .collect();
         from_pieces(total, &all)
     }
-    fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>) {
-        assert!(only.is_none(), "the test gathers whole arrays");
+    fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>, to_root: bool) {
+        assert!(
+            only.is_none() && !to_root,
+            "the test gathers whole arrays to every rank"
+        );
         let own = self.plan.advance.owned_dofs(self.plan.ndof);
         for a in arrays.iter_mut() {
             let all = self.board.all_gather(self.rank, a[own.clone()].to_vec());
@@ -235,7 +238,8 @@ fn advance(
         trace.push(bits(&p.state.ledger, &p.domain.kinetic_energies(p.state)));
     }
     before_gather(prep);
-    prep.stepper.gather_state(None);
+    prep.stepper
+        .gather_state(ldpm_engine::integrator::Gather::Everywhere);
     let parts = prep.stepper.parts();
     let s = parts[0].state;
     let state = [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.reaction]

@@ -209,6 +209,31 @@ pub trait IntegratorSpec: Send + Sync {
     }
 }
 
+/// What an owner-computes distributed run gathers of its parts' state before the run loop
+/// reads it ([`Stepper::gather_state`]).
+#[derive(Clone, Copy, Debug)]
+pub enum Gather<'a> {
+    /// The whole state, to every rank: before a snapshot (every rank writes its pieces) or a
+    /// stop's message.
+    Everywhere,
+    /// The whole state, to rank 0 alone: before a checkpoint (rank 0 writes it).
+    ToRoot,
+    /// Per part, the DOFs a history row reads (ascending; u, v and the reactions there), to
+    /// rank 0 alone (it writes the row).
+    Rows(&'a [Vec<u32>]),
+}
+
+impl Gather<'_> {
+    /// What it gathers of part `k`: the DOFs (`None`: all) and whether to rank 0 alone.
+    pub fn of_part(&self, k: usize) -> (Option<&[u32]>, bool) {
+        match self {
+            Gather::Everywhere => (None, false),
+            Gather::ToRoot => (None, true),
+            Gather::Rows(r) => (Some(&r[k][..]), true),
+        }
+    }
+}
+
 /// A running integrator: the state of its parts and how to advance it.
 pub trait Stepper: Send {
     /// Time advanced by one call of [`Stepper::advance`] [s].
@@ -271,12 +296,10 @@ pub trait Stepper: Send {
         false
     }
     /// In an owner-computes distributed run, a collective: complete every part's state from
-    /// the ranks that own it ([`crate::model::Domain::gather_state`]), before the run loop
-    /// reads the whole state (a snapshot, a checkpoint, a stop's message); with `rows` (per
-    /// part, ascending DOFs), only what a history row reads there. The default does
-    /// nothing.
-    fn gather_state(&mut self, rows: Option<&[Vec<u32>]>) {
-        let _ = rows;
+    /// the ranks that own it ([`crate::model::Domain::gather_state`]) as `what` says, before
+    /// the run loop reads it. The default does nothing.
+    fn gather_state(&mut self, what: Gather<'_>) {
+        let _ = what;
     }
 }
 
@@ -317,8 +340,8 @@ impl<S: Stepper + ?Sized> Stepper for Box<S> {
     fn owner_computes(&self) -> bool {
         (**self).owner_computes()
     }
-    fn gather_state(&mut self, rows: Option<&[Vec<u32>]>) {
-        (**self).gather_state(rows)
+    fn gather_state(&mut self, what: Gather<'_>) {
+        (**self).gather_state(what)
     }
     fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut crate::model::Domain)) {
         (**self).each_domain_mut(f)

@@ -149,9 +149,10 @@ pub trait ChunkExchange: Send + Sync {
     /// with every rank's values of its owned DOFs ([`Advance::owned_dofs`]), so every rank
     /// holds the single-process arrays (before a snapshot or a checkpoint); with `only`
     /// (ascending DOFs, the same on every rank), at those DOFs only (before a history row:
-    /// the DOFs its monitors read).
-    fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>) {
-        let _ = (arrays, only);
+    /// the DOFs its monitors read); with `to_root`, to rank 0 alone (the others' arrays
+    /// stay as they are).
+    fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>, to_root: bool) {
+        let _ = (arrays, only, to_root);
         unreachable!("state gather of a transport without owner-computes");
     }
 }

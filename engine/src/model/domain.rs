@@ -505,13 +505,19 @@ impl Domain {
     /// volumetric strains ε_V of its tets again from it (the same bits for the tets its
     /// chunks read; current now also for those of its snapshot pieces, whose vertices its
     /// halo need not hold). With `only` (ascending DOFs): u, v and the reactions at those
-    /// DOFs only (what a history row's monitors read). Otherwise nothing.
-    pub fn gather_state(&mut self, s: &mut crate::integrator::State, only: Option<&[u32]>) {
+    /// DOFs only (what a history row's monitors read). `to_root`: to rank 0 alone (the other
+    /// ranks' arrays, and rank 0's ε_V, stay as they are). Otherwise nothing.
+    pub fn gather_state(
+        &mut self,
+        s: &mut crate::integrator::State,
+        only: Option<&[u32]>,
+        to_root: bool,
+    ) {
         let Some(x) = self.exchange().filter(|x| x.advance().is_some()) else {
             return;
         };
         if only.is_some() {
-            x.gather_owned(&mut [&mut s.u, &mut s.v, &mut s.reaction], only);
+            x.gather_owned(&mut [&mut s.u, &mut s.v, &mut s.reaction], only, to_root);
             return;
         }
         x.gather_owned(
@@ -524,8 +530,11 @@ impl Domain {
                 &mut s.reaction,
             ],
             None,
+            to_root,
         );
-        self.update_volumetric_strains(&s.u, false);
+        if !to_root {
+            self.update_volumetric_strains(&s.u, false);
+        }
     }
 
     /// Called by the run loop between two macro steps ([`crate::integrator::Stepper::each_domain_mut`],

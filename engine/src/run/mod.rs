@@ -28,7 +28,7 @@ pub use summary::{
 };
 
 use crate::exec::Exec;
-use crate::integrator::{IntegratorSpec, Stepper};
+use crate::integrator::{Gather, IntegratorSpec, Stepper};
 use crate::output::CsvWriter;
 use crate::plan::{SplitContext, SplitPlan};
 use crate::scenario::Scene;
@@ -679,23 +679,26 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             // The stop names a particle (the fastest, the first NaN): an owner-computes run
             // gathers the whole state first (every rank stops alike: the totals are global),
             // and the check, whose running extremes are maxima, gives the same verdict again.
-            stepper.gather_state(None);
+            stepper.gather_state(Gather::Everywhere);
             (err, why) = health.check(step, t, &stepper.parts(), &tt);
         }
         times.ledger += clock.elapsed().as_secs_f64();
         stopped = why;
         // An owner-computes distributed run holds the current state of its own particles
-        // only: the whole state is gathered before a snapshot or a checkpoint reads it, the
-        // monitors' DOFs before a row (a collective: every rank decides alike, from the same
-        // global totals).
+        // only: the whole state is gathered before a snapshot (to every rank: each writes
+        // its pieces) or a checkpoint (to rank 0, which writes it), the monitors' DOFs to
+        // rank 0 before a row (a collective: every rank decides alike, from the same global
+        // totals; the other ranks' rows and checkpoint contents are not written).
         let snapshot_due = snaps
             .as_ref()
             .is_some_and(|s| s.due(step, stopped.is_some()));
         let checkpoint_due = ck_every > 0 && (step.is_multiple_of(ck_every) || step == n_steps);
-        if stopped.is_some() || snapshot_due || checkpoint_due {
-            stepper.gather_state(None);
+        if stopped.is_some() || snapshot_due {
+            stepper.gather_state(Gather::Everywhere);
+        } else if checkpoint_due {
+            stepper.gather_state(Gather::ToRoot);
         } else if scheduled(step) {
-            stepper.gather_state(Some(&row_dofs));
+            stepper.gather_state(Gather::Rows(&row_dofs));
         }
         // A state with a NaN is not recorded: the outputs end at the last finite state.
         let finite = !matches!(stopped, Some((Status::Nan, _)));
@@ -738,7 +741,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
     }
     if let Some(name) = cause {
         // The state reached, whole (the loop stopped before a step that would gather it).
-        stepper.gather_state(None);
+        stepper.gather_state(Gather::Everywhere);
         // The checkpoint first (its row count and monitor statistics are those of the rows
         // written so far), then the row of this step if it was not recorded: the history
         // ends at the state reached, and a restart drops that row and continues as the

@@ -90,9 +90,9 @@ impl Stepper for CentralDifferenceStepper {
     fn owner_computes(&self) -> bool {
         true
     }
-    fn gather_state(&mut self, rows: Option<&[Vec<u32>]>) {
-        let only = rows.map(|r| &r[0][..]);
-        self.domain.gather_state(&mut self.state, only);
+    fn gather_state(&mut self, what: ldpm_engine::integrator::Gather<'_>) {
+        let (only, to_root) = what.of_part(0);
+        self.domain.gather_state(&mut self.state, only, to_root);
     }
     fn parts(&self) -> Parts<'_> {
         let mut parts = Parts::new();
