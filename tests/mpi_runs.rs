@@ -179,6 +179,34 @@ fn prism_between_friction_platens_central_difference_identical_on_1_2_3_ranks() 
     assert!(last(&h, "dissipated") > 0.1, "{h}");
 }
 
+/// `LDPM_DIST_REPLICATED=1` (read on rank 0): central difference on the replicated path, every
+/// rank advancing every particle, with the single-process history too.
+#[test]
+fn central_difference_on_the_replicated_path_when_asked() {
+    let dir = scratch("replicated");
+    let path = data("prism-crack-cd.ron");
+    let scene = path.to_str().unwrap();
+    let single = dir.join("single");
+    let o = Command::new(LDPM)
+        .args(["run", scene, "--out", single.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let out = dir.join("np2");
+    let o = mpirun(2, &["run", scene, "--out", out.to_str().unwrap()])
+        .env("LDPM_DIST_REPLICATED", "1")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("distributed: every rank advances every particle (LDPM_DIST_REPLICATED=1)"),
+        "{stderr}"
+    );
+    let read = |d: &Path| std::fs::read_to_string(d.join("history.csv")).unwrap();
+    assert!(read(&single) == read(&out), "history.csv differs from one process");
+}
+
 #[test]
 fn cracking_prism_central_difference_identical_on_1_2_3_ranks() {
     let h = identical_on_1_2_3_ranks("prism-crack-cd.ron");
