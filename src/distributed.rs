@@ -620,10 +620,10 @@ fn all_to_all(
 struct Layout {
     /// Per rank: its chunks, ascending.
     chunks: Vec<Vec<usize>>,
-    /// The force values each rank sends (boundary slots and interior particles' sums).
-    plan: ForcePlan,
-    /// Per rank: A ℓ t_V values of its chunks (sent with the slot forces).
-    tv_len: Vec<usize>,
+    /// The force values each rank sends (boundary slots and interior particles' sums), and
+    /// per rank the A ℓ t_V values of its chunks sent with them: the all-gathered forces of
+    /// the replicated path (`None` under owner-computes, which sends its halo instead).
+    forces: Option<(ForcePlan, Vec<usize>)>,
 }
 
 impl Layout {
@@ -633,26 +633,25 @@ impl Layout {
         owners: &[u32],
         size: usize,
         tv_spans: &[Range<usize>],
+        replicated: bool,
     ) -> Self {
-        let plan = ForcePlan::new(assembly, owners, size, ndof);
         let chunks = chunks_by_rank(owners, size);
-        let tv_len: Vec<usize> = chunks
-            .iter()
-            .map(|cs| cs.iter().map(|&c| tv_spans[c].len()).sum())
-            .collect();
-        Layout {
-            chunks,
-            plan,
-            tv_len,
-        }
+        let forces = replicated.then(|| {
+            let tv_len: Vec<usize> = chunks
+                .iter()
+                .map(|cs| cs.iter().map(|&c| tv_spans[c].len()).sum())
+                .collect();
+            (ForcePlan::new(assembly, owners, size, ndof), tv_len)
+        });
+        Layout { chunks, forces }
     }
 
-    /// Values of the largest exchange (forces, A ℓ t_V, energy partials or chunk times, the
+    /// Values of the largest all-gather (forces, A ℓ t_V, energy partials or chunk times, the
     /// signals).
     fn total(&self, size: usize) -> usize {
-        (0..size).map(|r| self.plan.len(r)).sum::<usize>()
-            + self.tv_len.iter().sum::<usize>()
-            + self.chunks.iter().map(Vec::len).sum::<usize>() * 2
+        self.forces.as_ref().map_or(0, |(plan, tv_len)| {
+            (0..size).map(|r| plan.len(r)).sum::<usize>() + tv_len.iter().sum::<usize>()
+        }) + self.chunks.iter().map(Vec::len).sum::<usize>() * 2
             + size
     }
 }
@@ -721,7 +720,14 @@ impl MpiExchange {
             }
         });
         let tv_spans = domain.chunk_tv_spans();
-        let layout = Layout::new(&domain.assembly, domain.ndof, owners, size, &tv_spans);
+        let layout = Layout::new(
+            &domain.assembly,
+            domain.ndof,
+            owners,
+            size,
+            &tv_spans,
+            owner.is_none(),
+        );
         let total = layout.total(size);
         // The assembly's layout without its scratch buffers (a rebalance needs only the slots).
         let assembly = domain.assembly.layout_only();
@@ -808,6 +814,7 @@ impl ChunkExchange for MpiExchange {
             &owners,
             self.size,
             &self.tv_spans,
+            self.owner.is_none(),
         );
         let total = layout.total(self.size);
         let mut inner = self.inner.lock().unwrap_or_else(|e| e.into_inner());
@@ -841,9 +848,11 @@ impl ChunkExchange for MpiExchange {
         let layout = self.layout.lock().unwrap_or_else(|e| e.into_inner());
         let Layout {
             chunks,
-            plan,
-            tv_len,
+            forces: all_gathered,
         } = &*layout;
+        // The all-gathered forces of the replicated path (read only when there are some).
+        let none = (ForcePlan::default(), Vec::new());
+        let (plan, tv_len) = all_gathered.as_ref().map_or((&none.0, &none.1), |(p, t)| (p, t));
         let Inner {
             comm,
             send,
@@ -880,7 +889,7 @@ impl ChunkExchange for MpiExchange {
         }
         // What the all-gather below carries: every chunk's slot forces unless owner-computes
         // sent them above.
-        let forces = slot_forces.is_some() && self.owner.is_none();
+        let forces = slot_forces.is_some() && all_gathered.is_some();
         let evaluation = slot_forces.is_some();
         // The A ℓ t_V of the facets with a volumetric stress ride with the forces.
         let tv = forces && !facet_tv.is_empty();
