@@ -826,6 +826,9 @@ impl Domain {
                     .collect();
                 ps.sort_unstable();
                 ps.dedup();
+                // Kept for the run (a rank rebuilds its plan from it): 4 B per particle, not
+                // per facet's tet vertex.
+                ps.shrink_to_fit();
                 ps
             })
             .collect()
