@@ -852,7 +852,9 @@ impl ChunkExchange for MpiExchange {
         } = &*layout;
         // The all-gathered forces of the replicated path (read only when there are some).
         let none = (ForcePlan::default(), Vec::new());
-        let (plan, tv_len) = all_gathered.as_ref().map_or((&none.0, &none.1), |(p, t)| (p, t));
+        let (plan, tv_len) = all_gathered
+            .as_ref()
+            .map_or((&none.0, &none.1), |(p, t)| (p, t));
         let Inner {
             comm,
             send,

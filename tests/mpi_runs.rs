@@ -204,7 +204,10 @@ fn central_difference_on_the_replicated_path_when_asked() {
         "{stderr}"
     );
     let read = |d: &Path| std::fs::read_to_string(d.join("history.csv")).unwrap();
-    assert!(read(&single) == read(&out), "history.csv differs from one process");
+    assert!(
+        read(&single) == read(&out),
+        "history.csv differs from one process"
+    );
 }
 
 #[test]
