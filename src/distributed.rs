@@ -1,6 +1,6 @@
 //! `ldpm run` on several MPI ranks (feature `mpi`, issue 14): `mpirun -np N ldpm run SCENE`.
 //!
-//! **Owner-computes** (central difference, every material and boundary;
+//! **Owner-computes** (central difference and Gravouil–Combescure, every material and boundary;
 //! [`ldpm_engine::dist::owner`]): each rank advances only the particles it owns (a Morton key
 //! range), one `MPI_Alltoallv` before each force evaluation brings the u, θ of its ghosts
 //! from their owners, one after it the slot forces of other ranks' chunks on its particles,

@@ -192,16 +192,16 @@ impl ChunkExchange for OwnerRank {
     }
 }
 
-/// What a rank (or the one process) leaves after each step and at the end.
+/// What a rank (or the one process) leaves after each step and at the end, per part.
 #[derive(Debug, PartialEq)]
 struct Trace {
-    /// Per step: the ledger and the kinetic energies, as bits.
-    steps: Vec<[u64; 8]>,
-    /// The whole state at the end (u, v, a, du, f_int, reaction), as bits.
-    state: Vec<Vec<u64>>,
-    /// The volumetric strains ε_V of the tets the rank's facets read (all on one process):
-    /// (tet, bits).
-    eps_v: Vec<(u32, u64)>,
+    /// Per step, per part: the ledger and the kinetic energies, as bits.
+    steps: Vec<Vec<[u64; 8]>>,
+    /// Per part: the whole state at the end (u, v, a, du, f_int, reaction), as bits.
+    state: Vec<Vec<Vec<u64>>>,
+    /// Per part: the volumetric strains ε_V of the tets the rank's facets read (all on one
+    /// process): (tet, bits).
+    eps_v: Vec<Vec<(u32, u64)>>,
 }
 
 fn bits(l: &Ledger, k: &KineticEnergies) -> [u64; 8] {
@@ -218,9 +218,14 @@ fn bits(l: &Ledger, k: &KineticEnergies) -> [u64; 8] {
     .map(f64::to_bits)
 }
 
-/// Advance `steps` steps (the stored energy with the forces every 7th step, as recorded
-/// steps have it), tracing the ledger and kinetic energies; `before_gather` sees the state
-/// before the final gather.
+/// The six state arrays of a part.
+fn arrays(s: &ldpm_engine::integrator::State) -> [&Vec<f64>; 6] {
+    [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.reaction]
+}
+
+/// Advance `steps` macro steps (the stored energy with the forces every 7th step, as
+/// recorded steps have it), tracing every part's ledger and kinetic energies; `before_gather`
+/// sees the state before the final gather.
 fn advance(
     prep: &mut ldpm_engine::run::Prepared,
     steps: u32,
@@ -234,105 +239,131 @@ fn advance(
         }
         prep.stepper.advance(n as f64 * h);
         let parts = prep.stepper.parts();
-        let p = &parts[0];
-        trace.push(bits(&p.state.ledger, &p.domain.kinetic_energies(p.state)));
+        trace.push(
+            parts
+                .iter()
+                .map(|p| bits(&p.state.ledger, &p.domain.kinetic_energies(p.state)))
+                .collect(),
+        );
     }
     before_gather(prep);
     prep.stepper
         .gather_state(ldpm_engine::integrator::Gather::Everywhere);
     let parts = prep.stepper.parts();
-    let s = parts[0].state;
-    let state = [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.reaction]
+    let state = parts
         .iter()
-        .map(|a| a.iter().map(|x| x.to_bits()).collect())
+        .map(|p| {
+            arrays(p.state)
+                .iter()
+                .map(|a| a.iter().map(|x| x.to_bits()).collect())
+                .collect()
+        })
         .collect();
-    let d = parts[0].domain;
-    let eps = d.volumetric_strains();
-    let tets: Vec<u32> = match d.needed_tets() {
-        Some(t) => t.to_vec(),
-        None => (0..eps.len() as u32).collect(),
-    };
+    let eps_v = parts
+        .iter()
+        .map(|p| {
+            let d = p.domain;
+            let eps = d.volumetric_strains();
+            let tets: Vec<u32> = match d.needed_tets() {
+                Some(t) => t.to_vec(),
+                None => (0..eps.len() as u32).collect(),
+            };
+            tets.iter()
+                .map(|&t| (t, eps[t as usize].to_bits()))
+                .collect()
+        })
+        .collect();
     Trace {
         steps: trace,
         state,
-        eps_v: tets
-            .iter()
-            .map(|&t| (t, eps[t as usize].to_bits()))
-            .collect(),
+        eps_v,
     }
 }
 
-/// Per rank: the trace, the particles it neither advanced nor received whose u was still the
-/// initial one before the gather (and how many there were), and the values it sent per step.
+/// Per rank: the trace; per part, the particles it neither advanced nor received whose u was
+/// still the initial one before the gather (and how many there were), the first (array, DOF)
+/// it advances whose value differed from the one process's before the gather, and how many
+/// particles it advanced.
 struct RankRun {
     trace: Trace,
-    untouched: (usize, usize),
-    /// The first (array, DOF) it advances whose value differed from the one process's
-    /// before the gather.
-    advanced_differs: Option<(usize, usize)>,
-    advanced: usize,
+    untouched: Vec<(usize, usize)>,
+    advanced_differs: Vec<Option<(usize, usize)>>,
+    advanced: Vec<usize>,
 }
 
-fn rank_run(text: &str, rank: usize, ranks: usize, board: Arc<Board>, one: &Trace) -> RankRun {
+fn rank_run(text: &str, rank: usize, ranks: usize, boards: &[Arc<Board>], one: &Trace) -> RankRun {
     let steps = one.steps.len() as u32;
     let mut prep = common::prepared(text);
     assert!(prep.stepper.owner_computes());
-    let u0 = prep.stepper.parts()[0].state.u.clone();
-    let x = {
+    let u0: Vec<Vec<f64>> = prep
+        .stepper
+        .parts()
+        .iter()
+        .map(|p| p.state.u.clone())
+        .collect();
+    let plans: Vec<OwnerPlan> = {
+        let h = prep.stepper.macro_step();
         let parts = prep.stepper.parts();
-        let d = parts[0].domain;
-        let level = LevelView::of(d, 1);
-        let dec = partition(&[level], prep.scene.model.x0.len(), ranks);
-        let owned: Vec<_> = (0..ranks as u32)
-            .map(|r| dec.owned_range(&level, r).expect("key ranges"))
+        let levels: Vec<LevelView<'_>> = parts
+            .iter()
+            .map(|p| LevelView::of(p.domain, (h / p.state.dt).round().max(1.0) as u32))
             .collect();
-        let reads = Reads::of(d);
-        let plan = OwnerPlan::new(
-            &d.assembly,
-            &dec.chunk_owner[0],
-            &reads,
-            &owned,
-            d.ndof,
-            rank as u32,
-        );
-        let x = Arc::new(OwnerRank {
-            rank,
-            ranks,
-            owners: dec.chunk_owner[0].clone(),
-            plan,
-            board,
-        });
-        assert!(d.set_exchange(x.clone()).is_ok());
-        x
+        let dec = partition(&levels, prep.scene.model.x0.len(), ranks);
+        parts
+            .iter()
+            .zip(&levels)
+            .enumerate()
+            .map(|(k, (p, level))| {
+                let d = p.domain;
+                let owned: Vec<_> = (0..ranks as u32)
+                    .map(|r| dec.owned_range(level, r).expect("key ranges"))
+                    .collect();
+                let plan = OwnerPlan::new(
+                    &d.assembly,
+                    &dec.chunk_owner[k],
+                    &Reads::of(d),
+                    &owned,
+                    d.ndof,
+                    rank as u32,
+                );
+                let x = Arc::new(OwnerRank {
+                    rank,
+                    ranks,
+                    owners: dec.chunk_owner[k].clone(),
+                    plan: plan.clone(),
+                    board: boards[k].clone(),
+                });
+                assert!(d.set_exchange(x).is_ok());
+                plan
+            })
+            .collect()
     };
     prep.stepper.each_domain_mut(&mut |d| d.keep_own_chunks());
-    let plan = x.plan.clone();
-    let mut untouched = (0, 0);
-    let mut advanced_differs = None;
+    let n_parts = plans.len();
+    let mut untouched = vec![(0, 0); n_parts];
+    let mut advanced_differs = vec![None; n_parts];
     let trace = advance(&mut prep, steps, &mut |prep| {
-        // The particles this rank neither advances nor receives kept their initial u.
-        let nd = plan.ndof;
-        let received: std::collections::BTreeSet<u32> =
-            plan.recv_u.iter().flatten().copied().collect();
-        let u = &prep.stepper.parts()[0].state.u;
-        let far: Vec<usize> = (0..u.len() / nd)
-            .filter(|&p| !plan.advance.advanced.contains(&p) && !received.contains(&(p as u32)))
-            .collect();
-        let same = far
-            .iter()
-            .filter(|&&p| u[p * nd..p * nd + nd] == u0[p * nd..p * nd + nd])
-            .count();
-        untouched = (same, far.len());
-        // Every DOF it advances has the one-process bits already (the tail of its last chunk
-        // too, which another rank owns).
-        let s = prep.stepper.parts()[0].state;
-        let dofs = plan.advance.advanced_dofs(nd);
-        for (k, a) in [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.reaction]
-            .iter()
-            .enumerate()
-        {
-            if let Some(i) = (dofs.clone()).find(|&i| a[i].to_bits() != one.state[k][i]) {
-                advanced_differs.get_or_insert((k, i));
+        for (k, (p, plan)) in prep.stepper.parts().iter().zip(&plans).enumerate() {
+            // The particles this rank neither advances nor receives kept their initial u.
+            let nd = plan.ndof;
+            let received: std::collections::BTreeSet<u32> =
+                plan.recv_u.iter().flatten().copied().collect();
+            let u = &p.state.u;
+            let far: Vec<usize> = (0..u.len() / nd)
+                .filter(|&q| !plan.advance.advanced.contains(&q) && !received.contains(&(q as u32)))
+                .collect();
+            let same = far
+                .iter()
+                .filter(|&&q| u[q * nd..q * nd + nd] == u0[k][q * nd..q * nd + nd])
+                .count();
+            untouched[k] = (same, far.len());
+            // Every DOF it advances has the one-process bits already (the tail of its last
+            // chunk too, which another rank owns).
+            let dofs = plan.advance.advanced_dofs(nd);
+            for (j, a) in arrays(p.state).iter().enumerate() {
+                if let Some(i) = (dofs.clone()).find(|&i| a[i].to_bits() != one.state[k][j][i]) {
+                    advanced_differs[k].get_or_insert((j, i));
+                }
             }
         }
     });
@@ -340,19 +371,21 @@ fn rank_run(text: &str, rank: usize, ranks: usize, board: Arc<Board>, one: &Trac
         trace,
         untouched,
         advanced_differs,
-        advanced: plan.advance.advanced.len(),
+        advanced: plans.iter().map(|p| p.advance.advanced.len()).collect(),
     }
 }
 
 fn play(text: &str, ranks: usize, one: &Trace) -> Vec<RankRun> {
-    let board = Arc::new(Board::new(ranks));
+    let boards: Vec<Arc<Board>> = (0..one.state.len())
+        .map(|_| Arc::new(Board::new(ranks)))
+        .collect();
     std::thread::scope(|s| {
         let handles: Vec<_> = (0..ranks)
             .map(|rank| {
-                let board = board.clone();
+                let boards = &boards;
                 s.spawn(move || {
                     let exec = Exec::with_threads(1 + rank % 2).unwrap();
-                    exec.install(|| rank_run(text, rank, ranks, board, one))
+                    exec.install(|| rank_run(text, rank, ranks, boards, one))
                 })
             })
             .collect();
@@ -364,52 +397,55 @@ fn owner_computes_is_the_one_process_run(text: &str) {
     let text = text.to_string();
     let steps = 60;
     let one = advance(&mut common::prepared(&text), steps, &mut |_| {});
-    // The prism cracks: its facets dissipate (so the material history is exercised).
-    let np = one.state[0].len() / 6;
     for ranks in [2, 3, 5] {
         let runs = play(&text, ranks, &one);
-        let advanced: usize = runs.iter().map(|r| r.advanced).sum();
         for (rank, r) in runs.iter().enumerate() {
             assert_eq!(r.trace.steps.len(), one.steps.len());
             for (n, (a, b)) in r.trace.steps.iter().zip(&one.steps).enumerate() {
                 assert_eq!(
                     a,
                     b,
-                    "{ranks} ranks, rank {rank}: ledger and kinetic energies after step {}",
+                    "{ranks} ranks, rank {rank}: ledgers and kinetic energies after step {}",
                     n + 1
                 );
             }
-            for (k, (a, b)) in r.trace.state.iter().zip(&one.state).enumerate() {
-                let first = a.iter().zip(b).position(|(x, y)| x != y);
+            for (k, part) in r.trace.state.iter().enumerate() {
+                for (j, (a, b)) in part.iter().zip(&one.state[k]).enumerate() {
+                    let first = a.iter().zip(b).position(|(x, y)| x != y);
+                    assert_eq!(
+                        first, None,
+                        "{ranks} ranks, rank {rank}, part {k}: gathered array {j} differs at DOF {first:?}"
+                    );
+                }
+                // The tets its facets read had the u of all their vertices: the one-process ε_V.
+                assert!(!r.trace.eps_v[k].is_empty());
+                for &(t, e) in &r.trace.eps_v[k] {
+                    assert_eq!(
+                        e, one.eps_v[k][t as usize].1,
+                        "{ranks} ranks, rank {rank}, part {k}: ε_V of tet {t}"
+                    );
+                }
                 assert_eq!(
-                    first, None,
-                    "{ranks} ranks, rank {rank}: gathered array {k} differs at DOF {first:?}"
+                    r.advanced_differs[k], None,
+                    "{ranks} ranks, rank {rank}, part {k}: (array, DOF) advanced before the gather"
                 );
-            }
-            // The tets its facets read had the u of all their vertices: the one-process ε_V.
-            assert!(!r.trace.eps_v.is_empty());
-            for &(t, e) in &r.trace.eps_v {
-                assert_eq!(
-                    e, one.eps_v[t as usize].1,
-                    "{ranks} ranks, rank {rank}: ε_V of tet {t}"
+                let (same, far) = r.untouched[k];
+                assert!(
+                    far > 0,
+                    "{ranks} ranks, rank {rank}, part {k}: every particle touched"
                 );
+                assert_eq!(same, far, "{ranks} ranks, rank {rank}, part {k}: particles it neither advances nor receives were left at their initial u");
             }
-            assert_eq!(
-                r.advanced_differs, None,
-                "{ranks} ranks, rank {rank}: (array, DOF) advanced before the gather"
-            );
-            let (same, far) = r.untouched;
-            assert!(
-                far > 0,
-                "{ranks} ranks, rank {rank}: every particle touched"
-            );
-            assert_eq!(same, far, "{ranks} ranks, rank {rank}: particles it neither advances nor receives were left at their initial u");
         }
-        // Each particle is advanced once, but for the tails of the ranks' last chunks.
-        assert!(
-            advanced >= np && advanced <= np + ranks * 86,
-            "{advanced} advanced of {np}"
-        );
+        // Each particle of a part is advanced once, but for the tails of the ranks' last chunks.
+        for k in 0..one.state.len() {
+            let np = one.state[k][0].len() / 6;
+            let advanced: usize = runs.iter().map(|r| r.advanced[k]).sum();
+            assert!(
+                advanced >= np && advanced <= np + ranks * 86,
+                "part {k}: {advanced} advanced of {np}"
+            );
+        }
     }
 }
 
@@ -441,5 +477,16 @@ fn owner_computes_with_a_volumetric_stress_gives_the_one_process_ledger_and_stat
     assert!(common::prepared(text).stepper.parts()[0]
         .domain
         .has_volumetric_stress());
+    owner_computes_is_the_one_process_run(text);
+}
+
+/// The dog-bone of tests/data/mpi with GravouilCombescure on two levels (the fine neck S at
+/// 1e-7 s, L at 4 times that): the link (multipliers, link accelerations, interface powers,
+/// the velocity jump and drift) computed by the owners of the interface particles.
+#[test]
+fn owner_computes_gravouil_combescure_gives_the_one_process_ledgers_and_states() {
+    let text = include_str!("data/mpi/dogbone-gc.ron");
+    let prep = common::prepared(text);
+    assert_eq!(prep.stepper.parts().len(), 2, "two levels");
     owner_computes_is_the_one_process_run(text);
 }

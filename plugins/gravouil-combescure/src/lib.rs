@@ -72,6 +72,11 @@
 //!   β = 0 is stable for ωΔt ≤ √(2/γ)). γ_S applies to level 0, γ_L to every coarser level.
 //! - A ratio suggested by the splitter is capped so that every level's step stays within 0.95
 //!   of its guaranteed stable step as built (after the interface masses are split).
+//! - *Distributed runs* (owner-computes, `ldpm_engine::dist::owner`): every level's explicit
+//!   stages run over the particles a rank advances; the links are computed by the owners of
+//!   the interface particles (the same rank on both copies), and every rank receives every
+//!   multiplier's λ, corrected a, v and power terms, so the powers are added in the
+//!   one-process lanes and order (the jump and drift are maxima): the one-process bits.
 //! - With one level (no facet on finer levels) the integrator is central difference with the
 //!   step of that level; with every ratio 1 and any plan it reproduces central difference to
 //!   round-off.
@@ -81,9 +86,12 @@
 #![allow(clippy::needless_range_loop)]
 
 use ldpm_engine::checkpoint;
+use ldpm_engine::dist::{Advance, ChunkExchange};
 use ldpm_engine::exec::Exec;
 use ldpm_engine::explicit;
-use ldpm_engine::integrator::{BuildError, IntegratorSpec, Part, Parts, State, StepUse, Stepper};
+use ldpm_engine::integrator::{
+    BuildError, Gather, IntegratorSpec, Part, Parts, State, StepUse, Stepper,
+};
 use ldpm_engine::model::{Domain, Model};
 use ldpm_engine::plan::SplitPlan;
 use ldpm_engine::stability;
@@ -842,10 +850,158 @@ fn untouched(model: &Model) -> Vec<u32> {
     (0..np as u32).filter(|&p| !touched[p as usize]).collect()
 }
 
+/// In an owner-computes distributed run (`ldpm_engine::dist::owner`): the exchange of `d` and
+/// what this rank advances of it.
+fn owner_of(d: &Domain) -> Option<(&dyn ChunkExchange, &Advance)> {
+    d.exchange().and_then(|x| Some((x, x.advance()?)))
+}
+
+/// Every rank's rows of `width` values, the first the multiplier index (−1 for a rank's
+/// extremes), all gathered and sorted by it: the one-process order of the multipliers.
+fn gathered_rows(x: &dyn ChunkExchange, mine: &[f64], width: usize) -> Vec<Vec<f64>> {
+    let mut rows: Vec<Vec<f64>> = x
+        .all_gather(mine)
+        .chunks_exact(width)
+        .map(<[f64]>::to_vec)
+        .collect();
+    rows.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    rows
+}
+
+/// Owner-computes: after L's free state, the owners of the interface particles share their
+/// ẇ^L_{k+1} (every rank then holds every multiplier's, as one process does).
+fn share_free_velocity(link: &mut Link, l: &Domain) {
+    let Some((x, a)) = owner_of(l) else { return };
+    let nd = l.ndof;
+    let mut mine = Vec::new();
+    for (i, (&w, &d)) in link.w_l_k1.iter().zip(&link.dof_l).enumerate() {
+        if a.owned.contains(&(d / nd)) {
+            mine.extend([i as f64, w]);
+        }
+    }
+    let rows = gathered_rows(x, &mine, 2);
+    assert_eq!(
+        rows.len(),
+        link.w_l_k1.len(),
+        "every multiplier's free velocity once"
+    );
+    for r in rows {
+        link.w_l_k1[r[0] as usize] = r[1];
+    }
+}
+
+/// [`correct_fine`] in an owner-computes run: the rank owning a multiplier's particle (the
+/// same rank in every level: particles are owned by key ranges) computes it and S's link
+/// correction there; every rank receives every multiplier's λ, corrected a and v and power
+/// terms, writes a and v where it advances the DOF, and adds the powers in the one-process
+/// lanes (multiplier i in lane i mod 4, ascending i).
+fn correct_fine_owned(s: &mut Sub, link: &mut Link, j: usize, m: usize) -> f64 {
+    let (x, adv) = owner_of(&s.domain).expect("an owner-computes domain");
+    let nd = s.domain.ndof;
+    let hs = s.state.dt * s.gamma;
+    let alpha = (j + 1) as f64 / m as f64;
+    let st = &mut s.state;
+    let (step, hdt) = (st.dt, 0.5 * st.dt * st.dt);
+    let mut mine = Vec::new();
+    for (i, &d) in link.dof_s.iter().enumerate() {
+        if !adv.owned.contains(&(d / nd)) {
+            continue;
+        }
+        let w_l = (1.0 - alpha) * link.w_l_k[i] + alpha * link.w_l_k1[i];
+        let lambda = (w_l - st.v[d]) * link.a_inv[i];
+        let q = lambda * link.k_s[i];
+        let (a, v) = (st.a[d] + q, st.v[d] + hs * q);
+        let power = lambda * st.du[d];
+        let next = lambda * (step * v + hdt * a);
+        mine.extend([i as f64, lambda, a, v, power, next]);
+    }
+    let rows = gathered_rows(x, &mine, 6);
+    assert_eq!(rows.len(), link.dof_s.len(), "every multiplier once");
+    let (mut power, mut next) = ([0.0; 4], [0.0; 4]);
+    for r in rows {
+        let i = r[0] as usize;
+        let d = link.dof_s[i];
+        link.lambda_s[i] = r[1];
+        if adv.advanced.contains(&(d / nd)) {
+            st.a[d] = r[2];
+            st.v[d] = r[3];
+        }
+        power[i % 4] += r[4];
+        next[i % 4] += r[5];
+    }
+    link.next_power_s = lanes(next);
+    lanes(power)
+}
+
+/// [`correct_coarse`] in an owner-computes run: the owners compute L's link correction, power
+/// terms and extremes of their multipliers (and pinned interface DOFs); every rank receives
+/// them, writes a and v where it advances the DOF and adds the powers in multiplier order.
+fn correct_coarse_owned(l: &mut Sub, s: &Sub, link: &mut Link) -> f64 {
+    let (x, adv) = owner_of(&l.domain).expect("an owner-computes domain");
+    let nd = l.domain.ndof;
+    let hl = l.state.dt * l.gamma;
+    let st = &mut l.state;
+    let (step, hdt) = (st.dt, 0.5 * st.dt * st.dt);
+    let (vs, us) = (&s.state.v[..], &s.state.u[..]);
+    let (mut jump, mut drift) = (0.0f64, 0.0f64);
+    let mut mine = Vec::new();
+    for (i, (&d, &ds)) in link.dof_l.iter().zip(&link.dof_s).enumerate() {
+        if !adv.owned.contains(&(d / nd)) {
+            continue;
+        }
+        let lambda = link.lambda_s[i];
+        let q = -lambda * link.k_l[i];
+        let (a, v) = (st.a[d] + q, st.v[d] + hl * q);
+        let power = lambda * st.du[d];
+        let next = lambda * (step * v + hdt * a);
+        jump = jump.max((v - vs[ds]).abs());
+        drift = drift.max((st.u[d] - us[ds]).abs());
+        mine.extend([i as f64, a, v, power, next]);
+    }
+    for &(is, il) in &link.pinned {
+        if adv.owned.contains(&(il / nd)) {
+            jump = jump.max((st.v[il] - vs[is]).abs());
+            drift = drift.max((st.u[il] - us[is]).abs());
+        }
+    }
+    // The extremes are maxima: any order of the ranks gives the one-process value.
+    mine.extend([-1.0, jump, drift, 0.0, 0.0]);
+    let rows = gathered_rows(x, &mine, 5);
+    let (mut power, mut next) = (0.0, 0.0);
+    let (mut jump, mut drift) = (0.0f64, 0.0f64);
+    let mut count = 0;
+    for r in rows {
+        if r[0] < 0.0 {
+            jump = jump.max(r[1]);
+            drift = drift.max(r[2]);
+            continue;
+        }
+        let i = r[0] as usize;
+        let d = link.dof_l[i];
+        link.lambda_l[i] = link.lambda_s[i];
+        if adv.advanced.contains(&(d / nd)) {
+            st.a[d] = r[1];
+            st.v[d] = r[2];
+        }
+        power += r[3];
+        next += r[4];
+        count += 1;
+    }
+    assert_eq!(count, link.dof_l.len(), "every multiplier once");
+    link.next_power_l = -next;
+    std::mem::swap(&mut link.w_l_k, &mut link.w_l_k1);
+    link.max_jump = link.max_jump.max(jump);
+    link.max_drift = link.max_drift.max(drift);
+    -power
+}
+
 /// The S side's correction at substep `j` of `m`: the multiplier from the interpolated free
 /// velocity of L (eqs. 28, 33), the link acceleration and velocity of S (eqs. 17, 24, 25).
 /// Returns the interface power Σ λ du of this step; sets the link's next S power.
 fn correct_fine(s: &mut Sub, link: &mut Link, j: usize, m: usize) -> f64 {
+    if s.domain.advance().is_some() {
+        return correct_fine_owned(s, link, j, m);
+    }
     let hs = s.state.dt * s.gamma;
     let alpha = (j + 1) as f64 / m as f64;
     let st = &mut s.state;
@@ -914,6 +1070,9 @@ fn correct_fine(s: &mut Sub, link: &mut Link, j: usize, m: usize) -> f64 {
 /// over the interface with the finer side `s` at the same time. Returns the interface power
 /// −Σ λ du of this step; sets the link's next L power and rolls ẇ^L_{k+1} into ẇ^L_k.
 fn correct_coarse(l: &mut Sub, s: &Sub, link: &mut Link) -> f64 {
+    if l.domain.advance().is_some() {
+        return correct_coarse_owned(l, s, link);
+    }
     let hl = l.state.dt * l.gamma;
     let st = &mut l.state;
     let (step, hdt) = (st.dt, 0.5 * st.dt * st.dt);
@@ -987,6 +1146,7 @@ fn step_level(
         for (w, &d) in link.w_l_k1.iter_mut().zip(&link.dof_l) {
             *w = v[d];
         }
+        share_free_velocity(link, &cur.domain);
         let m = link.m;
         let dt_f = finer[k - 1].state.dt;
         for j in 0..m {
@@ -1029,6 +1189,33 @@ impl Stepper for GravouilCombescureStepper {
     fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut ldpm_engine::model::Domain)) {
         for l in &mut self.levels {
             f(&mut l.domain);
+        }
+    }
+    /// The explicit stages on every level, the links by the owners of their particles.
+    fn owner_computes(&self) -> bool {
+        true
+    }
+    /// Every level's state; before a row, also the interface DOFs (the interface columns
+    /// read them).
+    fn gather_state(&mut self, what: Gather<'_>) {
+        let n = self.levels.len();
+        let mut interface: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for (k, link) in self.links.iter().enumerate() {
+            for &(is, il) in &link.all {
+                interface[k].push(is as u32);
+                interface[k + 1].push(il as u32);
+            }
+        }
+        for (k, l) in self.levels.iter_mut().enumerate() {
+            match what.of_part(k) {
+                (Some(only), to_root) => {
+                    let mut dofs: Vec<u32> = only.iter().chain(&interface[k]).copied().collect();
+                    dofs.sort_unstable();
+                    dofs.dedup();
+                    l.domain.gather_state(&mut l.state, Some(&dofs), to_root);
+                }
+                (None, to_root) => l.domain.gather_state(&mut l.state, None, to_root),
+            }
         }
     }
     fn parts(&self) -> Parts<'_> {
