@@ -1198,6 +1198,11 @@ impl Stepper for GravouilCombescureStepper {
     /// Every level's state; before a row, also the interface DOFs (the interface columns
     /// read them).
     fn gather_state(&mut self, what: Gather<'_>) {
+        // Nothing to gather outside an owner-computes run (and nothing allocated: the run
+        // loop calls this on every recorded step).
+        if self.levels.iter().all(|l| l.domain.advance().is_none()) {
+            return;
+        }
         let n = self.levels.len();
         let mut interface: Vec<Vec<u32>> = vec![Vec::new(); n];
         for (k, link) in self.links.iter().enumerate() {
