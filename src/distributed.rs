@@ -54,7 +54,6 @@
 use crate::cli::Failure;
 use crate::summary_text;
 use ldpm_engine::dist::rebalance::chunk_order;
-use ldpm_engine::dist::sums::{from_pieces, TreePiece};
 use ldpm_engine::dist::{
     chunks_by_rank, partition, Advance, ChunkExchange, ChunkMove, ForcePlan, LevelView, OwnerPlan,
     Owners, Reads, Rebalance,
@@ -1013,47 +1012,11 @@ impl ChunkExchange for MpiExchange {
         stats.seconds += clock.elapsed().as_secs_f64();
     }
 
-    /// One `MPI_Allgatherv` of every rank's tree pieces (5 values each: the chunk range and
-    /// the three sums).
-    fn reduce(&self, total: usize, pieces: &[TreePiece<3>]) -> [f64; 3] {
-        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
-        let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
-        let clock = std::time::Instant::now();
-        let send: Vec<f64> = pieces
-            .iter()
-            .flat_map(|p| {
-                let [a, b, c] = p.sum;
-                [f64::from(p.chunks.start), f64::from(p.chunks.end), a, b, c]
-            })
-            .collect();
-        let mut lens = vec![0 as Count; self.size];
-        guard
-            .comm
-            .all_gather_into(&(send.len() as Count), &mut lens[..]);
-        let lens: Vec<usize> = lens.iter().map(|&n| n as usize).collect();
-        let (counts, displs, at) = counts_and_displs(&lens, "tree pieces");
-        let mut recv = vec![0.0; at];
-        {
-            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
-            guard.comm.all_gather_varcount_into(&send[..], &mut part);
-        }
-        guard.stats.sent += send.len() as u64;
-        guard.stats.received += (at - send.len()) as u64;
-        guard.stats.seconds += clock.elapsed().as_secs_f64();
-        let all: Vec<TreePiece<3>> = recv
-            .chunks_exact(5)
-            .map(|p| TreePiece {
-                chunks: p[0] as u32..p[1] as u32,
-                sum: [p[2], p[3], p[4]],
-            })
-            .collect();
-        from_pieces(total, &all)
-    }
-
     /// One `MPI_Allgatherv` (the lengths first).
     fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
         let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
-        let guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let clock = std::time::Instant::now();
         let mut lens = vec![0 as Count; self.size];
         guard.comm.all_gather_into(
             &Count::try_from(mine.len()).expect("an all-gather of at most 2^31 - 1 values"),
@@ -1066,6 +1029,9 @@ impl ChunkExchange for MpiExchange {
             let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
             guard.comm.all_gather_varcount_into(mine, &mut part);
         }
+        guard.stats.sent += mine.len() as u64;
+        guard.stats.received += (at - mine.len()) as u64;
+        guard.stats.seconds += clock.elapsed().as_secs_f64();
         recv
     }
 

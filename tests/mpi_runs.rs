@@ -187,11 +187,7 @@ fn central_difference_on_the_replicated_path_when_asked() {
     let path = data("prism-crack-cd.ron");
     let scene = path.to_str().unwrap();
     let single = dir.join("single");
-    let o = Command::new(LDPM)
-        .args(["run", scene, "--out", single.to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    self::single(&["run", scene, "--out", single.to_str().unwrap()], 0);
     let out = dir.join("np2");
     let o = mpirun(2, &["run", scene, "--out", out.to_str().unwrap()])
         .env("LDPM_DIST_REPLICATED", "1")

@@ -8,7 +8,6 @@
 
 mod common;
 
-use ldpm_engine::dist::sums::{from_pieces, TreePiece};
 use ldpm_engine::dist::{partition, Advance, ChunkExchange, LevelView, OwnerPlan, Reads};
 use ldpm_engine::exec::Exec;
 use ldpm_engine::integrator::{KineticEnergies, Ledger};
@@ -145,34 +144,6 @@ impl ChunkExchange for OwnerRank {
     }
     fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
         self.board.all_gather(self.rank, mine.to_vec()).concat()
-    }
-    fn reduce(&self, total: usize, pieces: &[TreePiece<3>]) -> [f64; 3] {
-        let mine = pieces
-            .iter()
-            .flat_map(|p| {
-                [
-                    p.chunks.start as f64,
-                    p.chunks.end as f64,
-                    p.sum[0],
-                    p.sum[1],
-                    p.sum[2],
-                ]
-            })
-            .collect();
-        let all: Vec<TreePiece<3>> = self
-            .board
-            .all_gather(self.rank, mine)
-            .iter()
-            .flat_map(|v| {
-                v.chunks_exact(5)
-                    .map(|p| TreePiece {
-                        chunks: p[0] as u32..p[1] as u32,
-                        sum: [p[2], p[3], p[4]],
-                    })
-                    .collect::<Vec<_>>()
-            })
-            .collect();
-        from_pieces(total, &all)
     }
     fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>, to_root: bool) {
         assert!(

@@ -154,7 +154,7 @@ pub fn correct_gamma(domain: &Domain, s: &mut State, t_new: f64, damping: f64, g
 /// ([`crate::dist::ChunkExchange::all_gather`], a collective), which sums all in contact
 /// order: the one-process bits.
 fn friction(domain: &Domain, s: &mut State, p: Corrector) -> f64 {
-    let Some((x, a)) = domain.exchange().and_then(|x| Some((x, x.advance()?))) else {
+    let Some((x, a)) = domain.owner_computes() else {
         return contacts(domain, s, p, None, &mut Vec::new());
     };
     let mut mine = Vec::new();
@@ -383,7 +383,7 @@ where
     F: Fn(Dofs<'_>) -> Sums + Sync,
 {
     let par = parallel(domain);
-    let Some((x, a)) = domain.exchange().and_then(|x| Some((x, x.advance()?))) else {
+    let Some((x, a)) = domain.owner_computes() else {
         return reduce(dofs(domain, s), par, chunk);
     };
     let n = domain.n_dofs();

@@ -20,6 +20,20 @@
 use crate::model::assembly::slot_sum;
 use crate::model::Assembly;
 
+/// Per slot of `assembly`: the owner of its chunk (`owners`, per chunk, a rank below
+/// `ranks`); `u32::MAX` for the padding slots.
+pub(crate) fn slot_owners(assembly: &Assembly, owners: &[u32], ranks: usize) -> Vec<u32> {
+    let mut slot_rank = vec![u32::MAX; assembly.slot_particle.len()];
+    for (c, &o) in owners.iter().enumerate() {
+        assert!(
+            (o as usize) < ranks,
+            "chunk {c}: owner {o} of {ranks} ranks"
+        );
+        slot_rank[assembly.chunk_force_span(c, 1)].fill(o);
+    }
+    slot_rank
+}
+
 /// The force values every rank sends after a force evaluation of one domain, in a fixed order
 /// every rank knows (a function of the assembly and the chunk owners alone).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -42,14 +56,7 @@ impl ForcePlan {
     pub fn new(assembly: &Assembly, owners: &[u32], ranks: usize, ndof: usize) -> Self {
         assert_eq!(owners.len(), assembly.n_chunks(), "one owner per chunk");
         assert!(ndof == 3 || ndof == 6, "3 or 6 DOFs per particle");
-        let mut slot_rank = vec![u32::MAX; assembly.slot_particle.len()];
-        for (c, &o) in owners.iter().enumerate() {
-            assert!(
-                (o as usize) < ranks,
-                "chunk {c}: owner {o} of {ranks} ranks"
-            );
-            slot_rank[assembly.chunk_force_span(c, 1)].fill(o);
-        }
+        let slot_rank = slot_owners(assembly, owners, ranks);
         let off = &assembly.part_offsets;
         let np = off.len() - 1;
         let mut interior = vec![false; np];

@@ -133,13 +133,20 @@ pub trait ChunkExchange: Send + Sync {
 
     /// Owner-computes, a collective: the tree sum over `total` DOF chunks from every rank's
     /// `pieces` (its pieces of [`Advance::chunks`], [`sums::pieces`]): the one-process bits.
+    /// Through [`ChunkExchange::all_gather`], 5 values per piece.
     fn reduce(&self, total: usize, pieces: &[sums::TreePiece<3>]) -> [f64; 3] {
-        let _ = (total, pieces);
-        unreachable!("sum reduction of a transport without owner-computes");
+        let mine: Vec<f64> = pieces.iter().flat_map(sums::TreePiece::values).collect();
+        let all: Vec<sums::TreePiece<3>> = self
+            .all_gather(&mine)
+            .chunks_exact(5)
+            .map(sums::TreePiece::from_values)
+            .collect();
+        sums::from_pieces(total, &all)
     }
 
     /// Owner-computes, a collective: every rank's `mine`, concatenated in rank order (the
-    /// friction contacts' work terms, [`crate::explicit`]).
+    /// tree pieces of [`ChunkExchange::reduce`], the friction contacts' work terms,
+    /// [`crate::explicit`]).
     fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
         let _ = mine;
         unreachable!("all-gather of a transport without owner-computes");

@@ -174,14 +174,7 @@ impl OwnerPlan {
             .map(|r| Advance::of(r.clone(), np, ndof))
             .collect();
         let owner_of = |p: usize| owned.partition_point(|r| r.end <= p) as u32;
-        let mut slot_rank = vec![u32::MAX; assembly.slot_particle.len()];
-        for (c, &o) in chunk_owner.iter().enumerate() {
-            assert!(
-                (o as usize) < ranks,
-                "chunk {c}: owner {o} of {ranks} ranks"
-            );
-            slot_rank[assembly.chunk_force_span(c, 1)].fill(o);
-        }
+        let slot_rank = super::forces::slot_owners(assembly, chunk_owner, ranks);
         assert!(
             chunk_reads.is_empty() || chunk_reads.len() == chunk_owner.len(),
             "the particles read per chunk, or none"
@@ -277,40 +270,32 @@ impl OwnerPlan {
 
     /// Append the u, θ this rank sends rank `q` (from its displacements `u`) to `out`.
     pub fn pack_u(&self, q: usize, u: &[f64], out: &mut Vec<f64>) {
-        let n = self.ndof;
-        for &p in &self.send_u[q] {
-            out.extend_from_slice(&u[p as usize * n..p as usize * n + n]);
-        }
+        pack_rows(&self.send_u[q], self.ndof, u, out);
     }
 
     /// Write the u, θ received from rank `q` into `u`.
     pub fn unpack_u(&self, q: usize, data: &[f64], u: &mut [f64]) {
-        let n = self.ndof;
-        assert_eq!(data.len(), self.recv_u[q].len() * n, "u, θ from rank {q}");
-        for (&p, v) in self.recv_u[q].iter().zip(data.chunks_exact(n)) {
-            u[p as usize * n..p as usize * n + n].copy_from_slice(v);
-        }
+        assert_eq!(
+            data.len(),
+            self.recv_u[q].len() * self.ndof,
+            "u, θ from rank {q}"
+        );
+        unpack_rows(&self.recv_u[q], self.ndof, data, u);
     }
 
     /// Append the slot forces this rank sends rank `q` (from its slot-force buffer `slot_f`).
     pub fn pack_slots(&self, q: usize, slot_f: &[f64], out: &mut Vec<f64>) {
-        let n = self.ndof;
-        for &s in &self.send_slots[q] {
-            out.extend_from_slice(&slot_f[s as usize * n..s as usize * n + n]);
-        }
+        pack_rows(&self.send_slots[q], self.ndof, slot_f, out);
     }
 
     /// Write the slot forces received from rank `q` into `slot_f`.
     pub fn unpack_slots(&self, q: usize, data: &[f64], slot_f: &mut [f64]) {
-        let n = self.ndof;
         assert_eq!(
             data.len(),
-            self.recv_slots[q].len() * n,
+            self.recv_slots[q].len() * self.ndof,
             "slot forces from rank {q}"
         );
-        for (&s, v) in self.recv_slots[q].iter().zip(data.chunks_exact(n)) {
-            slot_f[s as usize * n..s as usize * n + n].copy_from_slice(v);
-        }
+        unpack_rows(&self.recv_slots[q], self.ndof, data, slot_f);
     }
 
     /// Append the A ℓ t_V this rank sends rank `q` (from the domain's per-facet buffer).
@@ -332,6 +317,20 @@ impl OwnerPlan {
         self.send_u.iter().map(Vec::len).sum::<usize>() * n
             + self.send_slots.iter().map(Vec::len).sum::<usize>() * n
             + self.send_tv.iter().map(Vec::len).sum::<usize>()
+    }
+}
+
+/// Append rows `rows` (`n` values each) of `src` to `out`.
+fn pack_rows(rows: &[u32], n: usize, src: &[f64], out: &mut Vec<f64>) {
+    for &r in rows {
+        out.extend_from_slice(&src[r as usize * n..r as usize * n + n]);
+    }
+}
+
+/// Write `data` (`n` values per row) into rows `rows` of `dst`.
+fn unpack_rows(rows: &[u32], n: usize, data: &[f64], dst: &mut [f64]) {
+    for (&r, v) in rows.iter().zip(data.chunks_exact(n)) {
+        dst[r as usize * n..r as usize * n + n].copy_from_slice(v);
     }
 }
 

@@ -25,6 +25,29 @@ pub struct TreePiece<const K: usize> {
     pub sum: [f64; K],
 }
 
+impl TreePiece<3> {
+    /// The piece as 5 values (its chunk range, exact in an f64, and its sums), as
+    /// [`super::ChunkExchange::reduce`] sends it.
+    pub fn values(&self) -> [f64; 5] {
+        let [a, b, c] = self.sum;
+        [
+            f64::from(self.chunks.start),
+            f64::from(self.chunks.end),
+            a,
+            b,
+            c,
+        ]
+    }
+
+    /// The piece from its [`TreePiece::values`].
+    pub fn from_values(v: &[f64]) -> Self {
+        TreePiece {
+            chunks: v[0] as u32..v[1] as u32,
+            sum: [v[2], v[3], v[4]],
+        }
+    }
+}
+
 /// Number of chunks of `n` DOFs.
 pub fn n_chunks(n: usize) -> usize {
     n.div_ceil(DOF_CHUNK)

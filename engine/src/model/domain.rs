@@ -470,11 +470,18 @@ impl Domain {
         self.exchange().and_then(|x| x.advance())
     }
 
+    /// In an owner-computes distributed run: the exchange and what this rank advances.
+    pub fn owner_computes(
+        &self,
+    ) -> Option<(&dyn crate::dist::ChunkExchange, &crate::dist::Advance)> {
+        self.exchange().and_then(|x| Some((x, x.advance()?)))
+    }
+
     /// Before a force evaluation at `u`: in an owner-computes run, the u, θ of the particles
     /// this rank's chunks touch but it does not advance, from their owners (a collective);
     /// otherwise nothing (every particle is advanced here).
     pub fn halo(&self, u: &mut [f64]) {
-        if let Some(x) = self.exchange().filter(|x| x.advance().is_some()) {
+        if let Some((x, _)) = self.owner_computes() {
             x.halo(u);
         }
     }
@@ -488,7 +495,7 @@ impl Domain {
         &self,
         s: &crate::integrator::State,
     ) -> crate::integrator::KineticEnergies {
-        let Some((x, a)) = self.exchange().and_then(|x| Some((x, x.advance()?))) else {
+        let Some((x, a)) = self.owner_computes() else {
             return s.kinetic_energies(&self.mass);
         };
         let n = self.n_dofs();
@@ -513,7 +520,7 @@ impl Domain {
         only: Option<&[u32]>,
         to_root: bool,
     ) {
-        let Some(x) = self.exchange().filter(|x| x.advance().is_some()) else {
+        let Some((x, _)) = self.owner_computes() else {
             return;
         };
         if only.is_some() {

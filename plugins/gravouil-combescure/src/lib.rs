@@ -86,7 +86,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use ldpm_engine::checkpoint;
-use ldpm_engine::dist::{Advance, ChunkExchange};
+use ldpm_engine::dist::ChunkExchange;
 use ldpm_engine::exec::Exec;
 use ldpm_engine::explicit;
 use ldpm_engine::integrator::{
@@ -850,12 +850,6 @@ fn untouched(model: &Model) -> Vec<u32> {
     (0..np as u32).filter(|&p| !touched[p as usize]).collect()
 }
 
-/// In an owner-computes distributed run (`ldpm_engine::dist::owner`): the exchange of `d` and
-/// what this rank advances of it.
-fn owner_of(d: &Domain) -> Option<(&dyn ChunkExchange, &Advance)> {
-    d.exchange().and_then(|x| Some((x, x.advance()?)))
-}
-
 /// Every rank's rows of `width` values, the first the multiplier index (−1 for a rank's
 /// extremes), all gathered and sorted by it: the one-process order of the multipliers.
 fn gathered_rows(x: &dyn ChunkExchange, mine: &[f64], width: usize) -> Vec<Vec<f64>> {
@@ -871,7 +865,9 @@ fn gathered_rows(x: &dyn ChunkExchange, mine: &[f64], width: usize) -> Vec<Vec<f
 /// Owner-computes: after L's free state, the owners of the interface particles share their
 /// ẇ^L_{k+1} (every rank then holds every multiplier's, as one process does).
 fn share_free_velocity(link: &mut Link, l: &Domain) {
-    let Some((x, a)) = owner_of(l) else { return };
+    let Some((x, a)) = l.owner_computes() else {
+        return;
+    };
     let nd = l.ndof;
     let mut mine = Vec::new();
     for (i, (&w, &d)) in link.w_l_k1.iter().zip(&link.dof_l).enumerate() {
@@ -896,7 +892,7 @@ fn share_free_velocity(link: &mut Link, l: &Domain) {
 /// terms, writes a and v where it advances the DOF, and adds the powers in the one-process
 /// lanes (multiplier i in lane i mod 4, ascending i).
 fn correct_fine_owned(s: &mut Sub, link: &mut Link, j: usize, m: usize) -> f64 {
-    let (x, adv) = owner_of(&s.domain).expect("an owner-computes domain");
+    let (x, adv) = s.domain.owner_computes().expect("an owner-computes domain");
     let nd = s.domain.ndof;
     let hs = s.state.dt * s.gamma;
     let alpha = (j + 1) as f64 / m as f64;
@@ -937,7 +933,7 @@ fn correct_fine_owned(s: &mut Sub, link: &mut Link, j: usize, m: usize) -> f64 {
 /// terms and extremes of their multipliers (and pinned interface DOFs); every rank receives
 /// them, writes a and v where it advances the DOF and adds the powers in multiplier order.
 fn correct_coarse_owned(l: &mut Sub, s: &Sub, link: &mut Link) -> f64 {
-    let (x, adv) = owner_of(&l.domain).expect("an owner-computes domain");
+    let (x, adv) = l.domain.owner_computes().expect("an owner-computes domain");
     let nd = l.domain.ndof;
     let hl = l.state.dt * l.gamma;
     let st = &mut l.state;
