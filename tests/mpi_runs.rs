@@ -6,9 +6,9 @@
 //!   (CD and GC, the ligament cracks: dissipated energy > 0): history.csv on 1, 2 and 3 ranks is
 //!   byte-identical to the single-process run's; so is the bimaterial bar with PrakashHjelmstad,
 //!   and a struck Polymer prism (a law with a volumetric stress), CD and GC, and the prism
-//!   squeezed between friction platens (CD). Central difference and Gravouil–Combescure run
-//!   owner-computes (each rank advances its own particles and exchanges its halo); PH
-//!   replicates the particles: rank 0 says which.
+//!   squeezed between friction platens (CD). Central difference, Gravouil–Combescure and
+//!   Prakash–Hjelmstad run owner-computes (each rank advances its own particles and exchanges
+//!   its halo): rank 0 says so.
 //! * Checkpoints (`output.checkpoint_every`, `--stop-after`) of 2 and 3 ranks are the
 //!   single-process file byte for byte; a restart on 2 ranks, or on one process from a 3-rank
 //!   checkpoint, gives the straight run's history.csv (the prisms CD and GC, Polymer GC).
@@ -96,13 +96,8 @@ fn identical_on_1_2_3_ranks(scene: &str) -> String {
             if scene.contains("-cd") {
                 assert_eq!(kept, facet_work(&stderr)[0], "np {np}: {stderr}");
             }
-            // Central difference and Gravouil–Combescure advance each particle on its owner;
-            // Prakash–Hjelmstad replicates the particles.
-            let path = if !scene.contains("-ph") {
-                "distributed: owner-computes: each rank advances the particles it owns and exchanges its halo"
-            } else {
-                "distributed: every rank advances every particle (the integrator's passes need every particle's state)"
-            };
+            // Every integrator advances each particle on its owner.
+            let path = "distributed: owner-computes: each rank advances the particles it owns and exchanges its halo";
             assert!(stderr.contains(path), "np {np}: {stderr}");
             assert!(
                 stderr.contains("distributed: rank 0 resident memory at the end of the time loop"),

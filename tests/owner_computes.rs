@@ -173,6 +173,11 @@ struct Trace {
     /// Per part: the volumetric strains ε_V of the tets the rank's facets read (all on one
     /// process): (tet, bits).
     eps_v: Vec<Vec<(u32, u64)>>,
+    /// The integrator's own history columns at the end ([`Stepper::record`]: GC's and PH's
+    /// interface energy, jump, drift, PH's stored energy, invariant drift, residual), as bits.
+    ///
+    /// [`Stepper::record`]: ldpm_engine::integrator::Stepper::record
+    row: Vec<u64>,
 }
 
 fn bits(l: &Ledger, k: &KineticEnergies) -> [u64; 8] {
@@ -244,10 +249,13 @@ fn advance(
                 .collect()
         })
         .collect();
+    let mut row = Vec::new();
+    prep.stepper.record(&mut row);
     Trace {
         steps: trace,
         state,
         eps_v,
+        row: row.iter().map(|x| x.to_bits()).collect(),
     }
 }
 
@@ -365,8 +373,12 @@ fn play(text: &str, ranks: usize, one: &Trace) -> Vec<RankRun> {
 }
 
 fn owner_computes_is_the_one_process_run(text: &str) {
+    owner_computes_is_the_one_process_run_over(text, 60);
+}
+
+/// [`owner_computes_is_the_one_process_run`] over `steps` macro steps.
+fn owner_computes_is_the_one_process_run_over(text: &str, steps: u32) {
     let text = text.to_string();
-    let steps = 60;
     let one = advance(&mut common::prepared(&text), steps, &mut |_| {});
     for ranks in [2, 3, 5] {
         let runs = play(&text, ranks, &one);
@@ -380,6 +392,20 @@ fn owner_computes_is_the_one_process_run(text: &str) {
                     n + 1
                 );
             }
+            assert!(
+                r.trace.eps_v.iter().any(|e| !e.is_empty()),
+                "{ranks} ranks, rank {rank}: its facets read no tet"
+            );
+            // Some part has particles this rank neither advances nor receives (a small fine
+            // side may be all halo on two ranks): the test sees what is left alone.
+            assert!(
+                r.untouched.iter().any(|&(_, far)| far > 0),
+                "{ranks} ranks, rank {rank}: every particle of every part touched"
+            );
+            assert_eq!(
+                r.trace.row, one.row,
+                "{ranks} ranks, rank {rank}: the integrator's columns"
+            );
             for (k, part) in r.trace.state.iter().enumerate() {
                 for (j, (a, b)) in part.iter().zip(&one.state[k]).enumerate() {
                     let first = a.iter().zip(b).position(|(x, y)| x != y);
@@ -389,7 +415,6 @@ fn owner_computes_is_the_one_process_run(text: &str) {
                     );
                 }
                 // The tets its facets read had the u of all their vertices: the one-process ε_V.
-                assert!(!r.trace.eps_v[k].is_empty());
                 for &(t, e) in &r.trace.eps_v[k] {
                     assert_eq!(
                         e, one.eps_v[k][t as usize].1,
@@ -401,10 +426,6 @@ fn owner_computes_is_the_one_process_run(text: &str) {
                     "{ranks} ranks, rank {rank}, part {k}: (array, DOF) advanced before the gather"
                 );
                 let (same, far) = r.untouched[k];
-                assert!(
-                    far > 0,
-                    "{ranks} ranks, rank {rank}, part {k}: every particle touched"
-                );
                 assert_eq!(same, far, "{ranks} ranks, rank {rank}, part {k}: particles it neither advances nor receives were left at their initial u");
             }
         }
@@ -460,4 +481,46 @@ fn owner_computes_gravouil_combescure_gives_the_one_process_ledgers_and_states()
     let prep = common::prepared(text);
     assert_eq!(prep.stepper.parts().len(), 2, "two levels");
     owner_computes_is_the_one_process_run(text);
+}
+
+/// The cracking prism of tests/data/mpi with PrakashHjelmstad (S at 2.5e-7 s, L at twice
+/// that): the free pass and the chord iterations roll S back (state and material history)
+/// and redo it, on every rank alike; the link, the interface powers (added in the
+/// one-process order once the pass that stands is known), the residual and C by the owners of
+/// the interface particles; the interface problem on every rank.
+#[test]
+fn owner_computes_prakash_hjelmstad_gives_the_one_process_ledgers_and_states() {
+    let text = include_str!("data/mpi/prism-crack-ph.ron");
+    assert_ph_iterates(text);
+    owner_computes_is_the_one_process_run(text);
+}
+
+/// The same with the Linear multiplier (Λ interpolated over the window: every substep's force
+/// has both Λ_n and Λ_{n+1}, and only the last substep enters the constraint).
+#[test]
+fn owner_computes_prakash_hjelmstad_linear_gives_the_one_process_ledgers_and_states() {
+    let text = include_str!("data/mpi/prism-crack-ph.ron").replace(
+        "PrakashHjelmstad(dt: 2.5e-7, ratio: 2)",
+        "PrakashHjelmstad(dt: 2.5e-7, ratio: 2, multiplier: Linear)",
+    );
+    assert_ph_iterates(&text);
+    owner_computes_is_the_one_process_run(&text);
+}
+
+/// Within the 60 steps the tests compare, the prism cracks at the interface and PH iterates
+/// on the constraint (so the roll-backs are exercised).
+fn assert_ph_iterates(text: &str) {
+    let mut prep = common::prepared(text);
+    assert_eq!(prep.stepper.parts().len(), 2, "two sides");
+    let h = prep.stepper.macro_step();
+    for n in 0..60 {
+        prep.stepper.advance(n as f64 * h);
+    }
+    let report = prep.stepper.report();
+    let iterations = report
+        .iter()
+        .find(|(k, _)| *k == "interface_iterations")
+        .map(|r| r.1)
+        .unwrap();
+    assert!(iterations > 0.0, "{report:?}");
 }

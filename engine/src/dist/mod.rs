@@ -152,6 +152,24 @@ pub trait ChunkExchange: Send + Sync {
         unreachable!("all-gather of a transport without owner-computes");
     }
 
+    /// Owner-computes, a collective: every rank's rows of `width` values (`mine` holds this
+    /// rank's, one after another), whose first value is a key (an index, exact in f64),
+    /// gathered and sorted by it, flat: the one-process order of per-item values computed by
+    /// their owners (an interface's multipliers, [`ChunkExchange::all_gather`]).
+    fn all_gather_rows(&self, mine: &[f64], width: usize) -> Vec<f64> {
+        assert!(
+            width > 0 && mine.len().is_multiple_of(width),
+            "whole rows of {width}"
+        );
+        let all = self.all_gather(mine);
+        let mut order: Vec<usize> = (0..all.len() / width).collect();
+        order.sort_by(|&a, &b| all[a * width].total_cmp(&all[b * width]));
+        order
+            .iter()
+            .flat_map(|&r| all[r * width..(r + 1) * width].iter().copied())
+            .collect()
+    }
+
     /// Owner-computes, a collective: complete each of `arrays` (per-DOF arrays of the domain)
     /// with every rank's values of its owned DOFs ([`Advance::owned_dofs`]), so every rank
     /// holds the single-process arrays (before a snapshot or a checkpoint); with `only`

@@ -86,7 +86,6 @@
 #![allow(clippy::needless_range_loop)]
 
 use ldpm_engine::checkpoint;
-use ldpm_engine::dist::ChunkExchange;
 use ldpm_engine::exec::Exec;
 use ldpm_engine::explicit;
 use ldpm_engine::integrator::{
@@ -850,18 +849,6 @@ fn untouched(model: &Model) -> Vec<u32> {
     (0..np as u32).filter(|&p| !touched[p as usize]).collect()
 }
 
-/// Every rank's rows of `width` values, the first the multiplier index (−1 for a rank's
-/// extremes), all gathered and sorted by it: the one-process order of the multipliers.
-fn gathered_rows(x: &dyn ChunkExchange, mine: &[f64], width: usize) -> Vec<Vec<f64>> {
-    let mut rows: Vec<Vec<f64>> = x
-        .all_gather(mine)
-        .chunks_exact(width)
-        .map(<[f64]>::to_vec)
-        .collect();
-    rows.sort_by(|a, b| a[0].total_cmp(&b[0]));
-    rows
-}
-
 /// Owner-computes: after L's free state, the owners of the interface particles share their
 /// ẇ^L_{k+1} (every rank then holds every multiplier's, as one process does).
 fn share_free_velocity(link: &mut Link, l: &Domain) {
@@ -875,13 +862,13 @@ fn share_free_velocity(link: &mut Link, l: &Domain) {
             mine.extend([i as f64, w]);
         }
     }
-    let rows = gathered_rows(x, &mine, 2);
+    let rows = x.all_gather_rows(&mine, 2);
     assert_eq!(
-        rows.len(),
+        rows.len() / 2,
         link.w_l_k1.len(),
         "every multiplier's free velocity once"
     );
-    for r in rows {
+    for r in rows.chunks_exact(2) {
         link.w_l_k1[r[0] as usize] = r[1];
     }
 }
@@ -911,10 +898,10 @@ fn correct_fine_owned(s: &mut Sub, link: &mut Link, j: usize, m: usize) -> f64 {
         let next = lambda * (step * v + hdt * a);
         mine.extend([i as f64, lambda, a, v, power, next]);
     }
-    let rows = gathered_rows(x, &mine, 6);
-    assert_eq!(rows.len(), link.dof_s.len(), "every multiplier once");
+    let rows = x.all_gather_rows(&mine, 6);
+    assert_eq!(rows.len() / 6, link.dof_s.len(), "every multiplier once");
     let (mut power, mut next) = ([0.0; 4], [0.0; 4]);
-    for r in rows {
+    for r in rows.chunks_exact(6) {
         let i = r[0] as usize;
         let d = link.dof_s[i];
         link.lambda_s[i] = r[1];
@@ -962,11 +949,11 @@ fn correct_coarse_owned(l: &mut Sub, s: &Sub, link: &mut Link) -> f64 {
     }
     // The extremes are maxima: any order of the ranks gives the one-process value.
     mine.extend([-1.0, jump, drift, 0.0, 0.0]);
-    let rows = gathered_rows(x, &mine, 5);
+    let rows = x.all_gather_rows(&mine, 5);
     let (mut power, mut next) = (0.0, 0.0);
     let (mut jump, mut drift) = (0.0f64, 0.0f64);
     let mut count = 0;
-    for r in rows {
+    for r in rows.chunks_exact(5) {
         if r[0] < 0.0 {
             jump = jump.max(r[1]);
             drift = drift.max(r[2]);

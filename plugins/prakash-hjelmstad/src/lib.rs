@@ -159,7 +159,9 @@
 use ldpm_engine::checkpoint;
 use ldpm_engine::exec::Exec;
 use ldpm_engine::explicit;
-use ldpm_engine::integrator::{BuildError, IntegratorSpec, Part, Parts, State, StepUse, Stepper};
+use ldpm_engine::integrator::{
+    BuildError, Gather, IntegratorSpec, Part, Parts, State, StepUse, Stepper,
+};
 use ldpm_engine::model::{Domain, Model};
 use ldpm_engine::plan::SplitPlan;
 use ldpm_engine::stability;
@@ -311,6 +313,9 @@ struct Link {
     /// Chord iterations (extra S passes) so far, and the most in one coarse step.
     iterations: u64,
     max_iterations: usize,
+    /// Owner-computes scratch: this rank's interface power terms of the last pass of S, rows
+    /// (j n + i, Λ_i du_i, Λ_i (h v_i + ½h² a_i)) of substep j and its multipliers i.
+    terms: Vec<f64>,
 }
 
 /// A compensated (Neumaier) running sum.
@@ -647,6 +652,7 @@ impl Link {
             w_if: Compensated::default(),
             iterations: 0,
             max_iterations: 0,
+            terms: Vec::new(),
         }
     }
 }
@@ -787,9 +793,13 @@ fn copy_state(dst: &mut State, src: &State) {
     dst.dt = src.dt;
 }
 
-/// One fine substep of S to `tj` with force a_j Λ_n + b_j Λ_{n+1} on the multiplier DOFs;
-/// accumulates c_j v into `link.acc`.
-fn substep(s: &mut Sub, link: &mut Link, tj: f64, (aj, bj, cj): (f64, f64, f64)) {
+/// One fine substep j (1..=m) of S to `tj` with force a_j Λ_n + b_j Λ_{n+1} on the
+/// multiplier DOFs; accumulates c_j v into `link.acc`.
+fn substep(s: &mut Sub, link: &mut Link, tj: f64, j: usize, (aj, bj, cj): (f64, f64, f64)) {
+    if s.domain.advance().is_some() {
+        substep_owned(s, link, tj, j, (aj, bj, cj));
+        return;
+    }
     explicit::predict_gamma(&s.domain, &mut s.state, tj, 0.0, 0.5);
     s.state.ledger.interface_work += 0.5 * link.next_power_s;
     link.w_if.add(0.5 * link.next_power_s);
@@ -813,6 +823,226 @@ fn substep(s: &mut Sub, link: &mut Link, tj: f64, (aj, bj, cj): (f64, f64, f64))
     link.next_power_s = next;
     st.ledger.interface_work += 0.5 * power;
     link.w_if.add(0.5 * power);
+}
+
+/// [`substep`] in an owner-computes run (DESIGN §11): the explicit stages over the particles
+/// this rank advances, then the link on the multiplier DOFs it advances (Λ is known on every
+/// rank, so the link acceleration and velocity need nothing from the others) and c_j v
+/// accumulated there. The interface powers are sums over every multiplier in order: the owners
+/// keep their terms in `link.terms` (key (j − 1) n + i), and [`replay_powers`] adds them in
+/// the one-process order once the pass that stands is known; until then the ledger's
+/// interface work and W_iface are left as the pass found them.
+fn substep_owned(s: &mut Sub, link: &mut Link, tj: f64, j: usize, (aj, bj, cj): (f64, f64, f64)) {
+    let Sub { domain, state } = s;
+    explicit::predict_gamma(domain, state, tj, 0.0, 0.5);
+    explicit::evaluate(domain, state, tj);
+    explicit::correct_gamma(domain, state, tj, 0.0, 0.5);
+    let adv = domain.advance().expect("an owner-computes domain");
+    let nd = domain.ndof;
+    let n = link.dof_s.len();
+    let (h, hh) = (state.dt, 0.5 * state.dt);
+    let hdt = 0.5 * h * h;
+    for i in 0..n {
+        let lam = aj * link.lam_n[i] + bj * link.lam_new[i];
+        link.lam_s[i] = lam;
+        let d = link.dof_s[i];
+        if !adv.advanced.contains(&(d / nd)) {
+            continue;
+        }
+        let q = lam * link.inv_ms[i];
+        state.a[d] += q;
+        state.v[d] += hh * q;
+        link.acc[i] += cj * state.v[d];
+        if adv.owned.contains(&(d / nd)) {
+            let next = lam * (h * state.v[d] + hdt * state.a[d]);
+            link.terms
+                .extend([((j - 1) * n + i) as f64, lam * state.du[d], next]);
+        }
+    }
+}
+
+/// Owner-computes, a collective: the owners of the multiplier DOFs `dofs` of domain `d` share
+/// their `values` (one per multiplier), so every rank holds every multiplier's, as one process
+/// does. Nothing outside an owner-computes run.
+fn share_owned(d: &Domain, dofs: &[usize], values: &mut [f64]) {
+    let Some((x, a)) = d.owner_computes() else {
+        return;
+    };
+    let nd = d.ndof;
+    let mut mine = Vec::new();
+    for (i, (&v, &dof)) in values.iter().zip(dofs).enumerate() {
+        if a.owned.contains(&(dof / nd)) {
+            mine.extend([i as f64, v]);
+        }
+    }
+    let rows = x.all_gather_rows(&mine, 2);
+    assert_eq!(
+        rows.len() / 2,
+        values.len(),
+        "every multiplier's value once"
+    );
+    for r in rows.chunks_exact(2) {
+        values[r[0] as usize] = r[1];
+    }
+}
+
+/// Owner-computes, a collective, after the pass of S that stands: its interface work added as
+/// one process adds it in [`substep`] (per substep, half the previous substep's next power at
+/// the predictor, then half its power, each a sum over the multipliers in order), from every
+/// owner's `link.terms`; sets the next S power. Nothing outside an owner-computes run.
+fn replay_powers(s: &mut Sub, link: &mut Link, m: usize) {
+    let Some((x, _)) = s.domain.owner_computes() else {
+        return;
+    };
+    let n = link.dof_s.len();
+    let rows = x.all_gather_rows(&link.terms, 3);
+    assert_eq!(
+        rows.len(),
+        3 * m * n,
+        "every multiplier's terms once per substep"
+    );
+    let mut next = link.next_power_s;
+    for j in 0..m {
+        s.state.ledger.interface_work += 0.5 * next;
+        link.w_if.add(0.5 * next);
+        let (mut power, mut nx) = (0.0, 0.0);
+        for r in rows[3 * j * n..3 * (j + 1) * n].chunks_exact(3) {
+            power += r[1];
+            nx += r[2];
+        }
+        next = nx;
+        s.state.ledger.interface_work += 0.5 * power;
+        link.w_if.add(0.5 * power);
+    }
+    link.next_power_s = next;
+}
+
+/// Step 5, the L link with −Λ_{n+1} (A += −Λ/m_L, V += −½HΛ/m_L), its interface powers, the
+/// constraint residual, the velocity jump and displacement drift over the interface, and C
+/// now; `big` is H.
+fn link_coarse(l: &mut Sub, s: &Sub, link: &mut Link, big: f64) {
+    if l.domain.advance().is_some() {
+        link_coarse_owned(l, s, link, big);
+        return;
+    }
+    let n = link.dof_s.len();
+    let st = &mut l.state;
+    let (hl, hdt) = (0.5 * big, 0.5 * big * big);
+    let (mut power, mut next, mut resid) = (0.0, 0.0, 0.0f64);
+    for i in 0..n {
+        let d = link.dof_l[i];
+        let lam = link.lam_new[i];
+        let q = -lam * link.inv_ml[i];
+        st.a[d] += q;
+        st.v[d] += hl * q;
+        power += lam * st.du[d];
+        next += lam * (big * st.v[d] + hdt * st.a[d]);
+        resid = resid.max((link.acc[i] - st.v[d]).abs());
+        link.lam_n[i] = lam;
+    }
+    link.next_power_l = -next;
+    st.ledger.interface_work -= 0.5 * power;
+    link.w_if.add(-0.5 * power);
+    link.residual = resid;
+    link.max_residual = link.max_residual.max(resid);
+    let (mut jump, mut drift) = (0.0f64, 0.0f64);
+    for &(is, il) in &link.all {
+        jump = jump.max((st.v[il] - s.state.v[is]).abs());
+        drift = drift.max((st.u[il] - s.state.u[is]).abs());
+    }
+    link.max_jump = link.max_jump.max(jump);
+    link.max_drift = link.max_drift.max(drift);
+    link.c_now = c_term(link, &s.state, st);
+}
+
+/// [`link_coarse`] in an owner-computes run: every rank corrects the L DOFs it advances (Λ is
+/// known everywhere); the owner of a multiplier's particle (the same rank on both sides:
+/// particles are owned by key ranges) computes its power terms, residual and C term, and of
+/// the interface DOFs it owns the jump and drift; all are gathered and added in multiplier
+/// order, the extremes as maxima (any order gives the one-process value).
+fn link_coarse_owned(l: &mut Sub, s: &Sub, link: &mut Link, big: f64) {
+    let Sub { domain, state: st } = l;
+    let (x, adv) = domain.owner_computes().expect("an owner-computes domain");
+    let adv_s = s.domain.advance().expect("an owner-computes domain");
+    let (nd, nd_s) = (domain.ndof, s.domain.ndof);
+    let (h, ss) = (s.state.dt, &s.state);
+    let n = link.dof_s.len();
+    let (hl, hdt) = (0.5 * big, 0.5 * big * big);
+    let mut mine = Vec::new();
+    for i in 0..n {
+        let d = link.dof_l[i];
+        let lam = link.lam_new[i];
+        link.lam_n[i] = lam;
+        if !adv.advanced.contains(&(d / nd)) {
+            continue;
+        }
+        let q = -lam * link.inv_ml[i];
+        st.a[d] += q;
+        st.v[d] += hl * q;
+        if adv.owned.contains(&(d / nd)) {
+            let ds = link.dof_s[i];
+            assert!(
+                adv_s.owned.contains(&(ds / nd_s)),
+                "an interface particle has the same owner on both sides"
+            );
+            let c = lam * (0.5 * big * st.v[d] + 0.25 * big * big * st.a[d])
+                - link.lam_s[i] * (0.5 * h * ss.v[ds] + 0.25 * h * h * ss.a[ds]);
+            mine.extend([
+                i as f64,
+                lam * st.du[d],
+                lam * (big * st.v[d] + hdt * st.a[d]),
+                (link.acc[i] - st.v[d]).abs(),
+                c,
+            ]);
+        }
+    }
+    let (mut jump, mut drift) = (0.0f64, 0.0f64);
+    for &(is, il) in &link.all {
+        if adv.owned.contains(&(il / nd)) {
+            jump = jump.max((st.v[il] - ss.v[is]).abs());
+            drift = drift.max((st.u[il] - ss.u[is]).abs());
+        }
+    }
+    mine.extend([-1.0, jump, drift, 0.0, 0.0]);
+    let rows = x.all_gather_rows(&mine, 5);
+    let (mut power, mut next, mut resid, mut c) = (0.0, 0.0, 0.0f64, 0.0);
+    let (mut jump, mut drift) = (0.0f64, 0.0f64);
+    let mut count = 0;
+    for r in rows.chunks_exact(5) {
+        if r[0] < 0.0 {
+            jump = jump.max(r[1]);
+            drift = drift.max(r[2]);
+            continue;
+        }
+        power += r[1];
+        next += r[2];
+        resid = resid.max(r[3]);
+        c += r[4];
+        count += 1;
+    }
+    assert_eq!(count, n, "every multiplier once");
+    link.next_power_l = -next;
+    st.ledger.interface_work -= 0.5 * power;
+    link.w_if.add(-0.5 * power);
+    link.residual = resid;
+    link.max_residual = link.max_residual.max(resid);
+    link.max_jump = link.max_jump.max(jump);
+    link.max_drift = link.max_drift.max(drift);
+    link.c_now = c;
+}
+
+/// C = ½HΛ·V_L − ½hΛ·v_S − (h²/4)Λ·a_S + (H²/4)Λ·A_L over the multiplier DOFs of the states
+/// `ss` (S, step h) and `sl` (L, step H) [J].
+fn c_term(link: &Link, ss: &State, sl: &State) -> f64 {
+    let (h, big) = (ss.dt, sl.dt);
+    let mut c = 0.0;
+    for i in 0..link.dof_s.len() {
+        let (ds, dl) = (link.dof_s[i], link.dof_l[i]);
+        let (lam, lam_s) = (link.lam_n[i], link.lam_s[i]);
+        c += lam * (0.5 * big * sl.v[dl] + 0.25 * big * big * sl.a[dl])
+            - lam_s * (0.5 * h * ss.v[ds] + 0.25 * h * h * ss.a[ds]);
+    }
+    c
 }
 
 /// Put S back to the snapshot taken before the free pass (state, material history, tractions,
@@ -939,16 +1169,12 @@ impl PrakashHjelmstadStepper {
     /// C = ½HΛ·V_L − ½hΛ·v_S − (h²/4)Λ·a_S + (H²/4)Λ·A_L over the multiplier DOFs now [J].
     fn c_term(&self) -> f64 {
         let Some(s) = &self.s else { return 0.0 };
-        let (h, big) = (s.state.dt, self.l.state.dt);
-        let l = &self.link;
-        let mut c = 0.0;
-        for i in 0..l.dof_s.len() {
-            let (ds, dl) = (l.dof_s[i], l.dof_l[i]);
-            let (lam, lam_s) = (l.lam_n[i], l.lam_s[i]);
-            c += lam * (0.5 * big * self.l.state.v[dl] + 0.25 * big * big * self.l.state.a[dl])
-                - lam_s * (0.5 * h * s.state.v[ds] + 0.25 * h * h * s.state.a[ds]);
-        }
-        c
+        c_term(&self.link, &s.state, &self.l.state)
+    }
+
+    /// I_n − I_0 = W_iface − (C_n − C_0) [J].
+    fn invariant_drift(&self) -> f64 {
+        self.link.w_if.value() - (self.link.c_now - self.link.c0)
     }
 
     /// Interface diagnostics now (None with one subdomain).
@@ -964,7 +1190,7 @@ impl PrakashHjelmstadStepper {
         Some(InterfaceReport {
             interface_energy: -w_if,
             interface_stored: stored,
-            invariant_drift: self.link.w_if.value() - stored,
+            invariant_drift: self.invariant_drift(),
             constraint_residual: self.link.residual,
             velocity_jump: jump,
             displacement_drift: drift,
@@ -1003,6 +1229,7 @@ impl Stepper for PrakashHjelmstadStepper {
         for (w, &d) in link.w_l.iter_mut().zip(&link.dof_l) {
             *w = l.state.v[d];
         }
+        share_owned(&l.domain, &link.dof_l, &mut link.w_l);
         let n = link.dof_s.len();
         // 2. S free pass (Λ_{n+1} = 0), then restore S.
         copy_state(&mut snap.state, &s.state);
@@ -1014,9 +1241,11 @@ impl Stepper for PrakashHjelmstadStepper {
         let w_if = link.w_if;
         link.lam_new.iter_mut().for_each(|x| *x = 0.0);
         link.acc.iter_mut().for_each(|x| *x = 0.0);
+        link.terms.clear();
         for j in 1..=m {
-            substep(s, link, t + j as f64 * dt, weights(kind, j, m));
+            substep(s, link, t + j as f64 * dt, j, weights(kind, j, m));
         }
+        share_owned(&s.domain, &link.dof_s, &mut link.acc);
         restore(s, link, snap, w_if);
         // 3. The interface problem (F + D) Λ_{n+1} = Ṽ − c⁰.
         for i in 0..n {
@@ -1036,9 +1265,11 @@ impl Stepper for PrakashHjelmstadStepper {
         let mut it = 0;
         loop {
             link.acc.iter_mut().for_each(|x| *x = 0.0);
+            link.terms.clear();
             for j in 1..=m {
-                substep(s, link, t + j as f64 * dt, weights(kind, j, m));
+                substep(s, link, t + j as f64 * dt, j, weights(kind, j, m));
             }
+            share_owned(&s.domain, &link.dof_s, &mut link.acc);
             let (mut res, mut scale) = (0.0f64, 0.0f64);
             for i in 0..n {
                 let v_l = link.w_l[i] - 0.5 * big * link.inv_ml[i] * link.lam_new[i];
@@ -1055,40 +1286,15 @@ impl Stepper for PrakashHjelmstadStepper {
             let g = precondition(link);
             anderson.next(&mut link.lam_new, g);
         }
+        replay_powers(s, link, m);
         link.iterations += it as u64;
         link.max_iterations = link.max_iterations.max(it);
         // 5. L link with −Λ_{n+1}.
-        let st = &mut l.state;
-        let (hl, hdt) = (0.5 * big, 0.5 * big * big);
-        let (mut power, mut next, mut resid) = (0.0, 0.0, 0.0f64);
-        for i in 0..n {
-            let d = link.dof_l[i];
-            let lam = link.lam_new[i];
-            let q = -lam * link.inv_ml[i];
-            st.a[d] += q;
-            st.v[d] += hl * q;
-            power += lam * st.du[d];
-            next += lam * (big * st.v[d] + hdt * st.a[d]);
-            resid = resid.max((link.acc[i] - st.v[d]).abs());
-            link.lam_n[i] = lam;
-        }
-        link.next_power_l = -next;
-        st.ledger.interface_work -= 0.5 * power;
-        link.w_if.add(-0.5 * power);
-        link.residual = resid;
-        link.max_residual = link.max_residual.max(resid);
-        let (mut jump, mut drift) = (0.0f64, 0.0f64);
-        for &(is, il) in &link.all {
-            jump = jump.max((l.state.v[il] - s.state.v[is]).abs());
-            drift = drift.max((l.state.u[il] - s.state.u[is]).abs());
-        }
-        link.max_jump = link.max_jump.max(jump);
-        link.max_drift = link.max_drift.max(drift);
-        self.link.c_now = self.c_term();
-        if let Some(r) = self.interface() {
-            self.link.max_invariant_drift =
-                self.link.max_invariant_drift.max(r.invariant_drift.abs());
-        }
+        link_coarse(l, s, link, big);
+        self.link.max_invariant_drift = self
+            .link
+            .max_invariant_drift
+            .max(self.invariant_drift().abs());
     }
 
     fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut ldpm_engine::model::Domain)) {
@@ -1098,6 +1304,41 @@ impl Stepper for PrakashHjelmstadStepper {
             f(&mut s.domain);
         }
         f(&mut self.l.domain);
+    }
+    /// The explicit stages on both sides, the link by the owners of the interface particles;
+    /// the interface problem (F + D, the Anderson memory) on every rank, on the same values.
+    fn owner_computes(&self) -> bool {
+        true
+    }
+    /// Both sides' state; before a row, also the interface DOFs (the interface columns read
+    /// them).
+    fn gather_state(&mut self, what: Gather<'_>) {
+        // Nothing to gather outside an owner-computes run (and nothing allocated: the run
+        // loop calls this on every recorded step).
+        if self.l.domain.advance().is_none() {
+            return;
+        }
+        let link = &self.link;
+        let mut sides: Vec<(&mut Sub, Vec<u32>)> = Vec::with_capacity(2);
+        if let Some(s) = &mut self.s {
+            sides.push((s, link.all.iter().map(|&(is, _)| is as u32).collect()));
+        }
+        sides.push((
+            &mut self.l,
+            link.all.iter().map(|&(_, il)| il as u32).collect(),
+        ));
+        for (k, (side, interface)) in sides.into_iter().enumerate() {
+            match what.of_part(k) {
+                (Some(only), to_root) => {
+                    let mut dofs: Vec<u32> = only.iter().chain(&interface).copied().collect();
+                    dofs.sort_unstable();
+                    dofs.dedup();
+                    side.domain
+                        .gather_state(&mut side.state, Some(&dofs), to_root);
+                }
+                (None, to_root) => side.domain.gather_state(&mut side.state, None, to_root),
+            }
+        }
     }
     fn parts(&self) -> Parts<'_> {
         let mut parts = Parts::new();
