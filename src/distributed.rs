@@ -410,6 +410,7 @@ fn distributed(
         for x in &exchanges {
             let st = x.inner.lock().unwrap_or_else(|e| e.into_inner()).stats;
             t.calls += st.calls;
+            t.collectives += st.collectives;
             t.sent += st.sent;
             t.received += st.received;
             t.seconds += st.seconds;
@@ -418,7 +419,8 @@ fn distributed(
             t.gathers += st.gathers;
         }
         eprintln!(
-            "distributed: rank 0 per macro step: {:.1} exchanges, {} bytes sent, {} bytes received, {:.3e} s in them",
+            "distributed: rank 0 per macro step: {:.1} collectives ({:.1} force exchanges), {} bytes sent, {} bytes received, {:.3e} s in them",
+            t.collectives as f64 / taken as f64,
             t.calls as f64 / taken as f64,
             8 * t.sent / taken,
             8 * t.received / taken,
@@ -538,12 +540,17 @@ struct Inner {
     displs: Vec<Count>,
     /// Exchanges made, values this rank sent and received, and the wall time in them [s].
     stats: ExchangeStats,
+    /// Per kind of fixed-length all-gather (`ChunkExchange::all_gather_fixed`): every rank's
+    /// length, exchanged at its first call.
+    fixed_lens: Vec<(usize, Vec<usize>)>,
 }
 
 /// What a rank's exchanges of one domain cost.
 #[derive(Clone, Copy, Debug, Default)]
 struct ExchangeStats {
     calls: u64,
+    /// MPI collectives of every kind this exchange made (its force exchanges count 1 or 2).
+    collectives: u64,
     sent: u64,
     received: u64,
     seconds: f64,
@@ -747,8 +754,57 @@ impl MpiExchange {
                 counts: vec![0; size],
                 displs: vec![0; size],
                 stats: ExchangeStats::default(),
+                fixed_lens: Vec::new(),
             }),
         }
+    }
+}
+
+impl MpiExchange {
+    /// One `MPI_Allgatherv` of every rank's `mine`, in rank order. The lengths first (an
+    /// `MPI_Allgather`), but with `fixed = Some(kind)` only at the first call of that kind: the
+    /// lengths are kept, and a later call whose own length differs panics (the others would
+    /// read a wrong split).
+    fn gather_with_lens(&self, mine: &[f64], fixed: Option<usize>) -> Vec<f64> {
+        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let clock = std::time::Instant::now();
+        let kept = fixed.and_then(|k| guard.fixed_lens.iter().find(|f| f.0 == k).cloned());
+        let lens = match kept {
+            Some((kind, lens)) => {
+                assert_eq!(
+                    mine.len(),
+                    lens[self.rank],
+                    "an all-gather of kind {kind} changed its length on rank {}",
+                    self.rank
+                );
+                lens
+            }
+            None => {
+                let mut lens = vec![0 as Count; self.size];
+                guard.comm.all_gather_into(
+                    &Count::try_from(mine.len()).expect("an all-gather of at most 2^31 - 1 values"),
+                    &mut lens[..],
+                );
+                guard.stats.collectives += 1;
+                let lens: Vec<usize> = lens.iter().map(|&n| n as usize).collect();
+                if let Some(k) = fixed {
+                    guard.fixed_lens.push((k, lens.clone()));
+                }
+                lens
+            }
+        };
+        let (counts, displs, at) = counts_and_displs(&lens, "an all-gather of 2^31 - 1 values");
+        let mut recv = vec![0.0; at];
+        {
+            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+            guard.comm.all_gather_varcount_into(mine, &mut part);
+        }
+        guard.stats.collectives += 1;
+        guard.stats.sent += mine.len() as u64;
+        guard.stats.received += (at - mine.len()) as u64;
+        guard.stats.seconds += clock.elapsed().as_secs_f64();
+        recv
     }
 }
 
@@ -792,6 +848,7 @@ impl ChunkExchange for MpiExchange {
             guard.comm.all_to_all_varcount_into(&part, &mut rpart);
         }
         guard.stats.moved += total as u64;
+        guard.stats.collectives += 1;
         // Each source's values arrive in the order of `moves`: read them back in that order.
         let mut pos: Vec<usize> = recv_displs.iter().map(|&d| d as usize).collect();
         let mut out = Vec::with_capacity(total);
@@ -861,6 +918,7 @@ impl ChunkExchange for MpiExchange {
             counts,
             displs,
             stats,
+            ..
         } = &mut *guard;
         let clock = std::time::Instant::now();
         let mut slot_forces = slot_forces;
@@ -885,6 +943,7 @@ impl ChunkExchange for MpiExchange {
                     plan.unpack_tv(q, tv, facet_tv);
                 },
             );
+            stats.collectives += 1;
             stats.sent += sent;
             stats.received += received;
         }
@@ -975,6 +1034,7 @@ impl ChunkExchange for MpiExchange {
             self.owners.decide(&nanos);
         }
         stats.calls += 1;
+        stats.collectives += 1;
         stats.sent += send.len() as u64;
         stats.received += (at - send.len()) as u64;
         stats.seconds += clock.elapsed().as_secs_f64();
@@ -1007,6 +1067,7 @@ impl ChunkExchange for MpiExchange {
             &|q| plan.recv_u[q].len() * plan.ndof,
             &mut |q, data| plan.unpack_u(q, data, u),
         );
+        stats.collectives += 1;
         stats.sent += sent;
         stats.received += received;
         stats.seconds += clock.elapsed().as_secs_f64();
@@ -1014,25 +1075,13 @@ impl ChunkExchange for MpiExchange {
 
     /// One `MPI_Allgatherv` (the lengths first).
     fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
-        let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
-        let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
-        let clock = std::time::Instant::now();
-        let mut lens = vec![0 as Count; self.size];
-        guard.comm.all_gather_into(
-            &Count::try_from(mine.len()).expect("an all-gather of at most 2^31 - 1 values"),
-            &mut lens[..],
-        );
-        let lens: Vec<usize> = lens.iter().map(|&n| n as usize).collect();
-        let (counts, displs, at) = counts_and_displs(&lens, "an all-gather of 2^31 - 1 values");
-        let mut recv = vec![0.0; at];
-        {
-            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
-            guard.comm.all_gather_varcount_into(mine, &mut part);
-        }
-        guard.stats.sent += mine.len() as u64;
-        guard.stats.received += (at - mine.len()) as u64;
-        guard.stats.seconds += clock.elapsed().as_secs_f64();
-        recv
+        self.gather_with_lens(mine, None)
+    }
+
+    /// One `MPI_Allgatherv`; the lengths of a `kind` are exchanged at its first call only
+    /// (every rank checks at every call that its own length has not changed).
+    fn all_gather_fixed(&self, mine: &[f64], kind: usize) -> Vec<f64> {
+        self.gather_with_lens(mine, Some(kind))
     }
 
     /// One `MPI_Allgatherv` (`to_root`: `MPI_Gatherv` to rank 0) of every rank's owned DOFs
@@ -1093,6 +1142,7 @@ impl ChunkExchange for MpiExchange {
         }
         guard.stats.gathered += (at - send.len()) as u64;
         guard.stats.gathers += 1;
+        guard.stats.collectives += 1;
     }
 
     /// One `MPI_Gatherv` to rank 0 of every rank's chunks' values, in rank order, each rank's
@@ -1100,7 +1150,8 @@ impl ChunkExchange for MpiExchange {
     /// owner's (only rank 0 writes the checkpoint, so only it receives).
     fn gather_chunks(&self, data: &mut [f64], spans: &[Range<usize>]) {
         let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
-        let guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
+        guard.stats.collectives += 1;
         let layout = self.layout.lock().unwrap_or_else(|e| e.into_inner());
         let chunks = &layout.chunks;
         let mine = &chunks[self.rank];

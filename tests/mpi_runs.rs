@@ -11,7 +11,7 @@
 //!   its halo): rank 0 says so.
 //! * Checkpoints (`output.checkpoint_every`, `--stop-after`) of 2 and 3 ranks are the
 //!   single-process file byte for byte; a restart on 2 ranks, or on one process from a 3-rank
-//!   checkpoint, gives the straight run's history.csv (the prisms CD and GC, Polymer GC).
+//!   checkpoint, gives the straight run's history.csv (the prisms CD, GC and PH, Polymer GC).
 //! * A SIGTERM to one rank stops every rank at the same step boundary (status `interrupted`,
 //!   the history kept and ending at that step, a checkpoint written); a SIGKILL of one rank ends the job (mpirun's
 //!   message) and the history rows written so far are kept.
@@ -345,6 +345,13 @@ fn cracking_prism_central_difference_checkpoints_and_restarts_on_n_ranks() {
 #[test]
 fn cracking_prism_gravouil_combescure_checkpoints_and_restarts_on_n_ranks() {
     checkpoints_and_restarts_are_the_single_process_ones("prism-crack-gc.ron");
+}
+
+/// PrakashHjelmstad's checkpoint carries the interface state (Λ, the accelerator's memory) that
+/// every rank holds alike, beside both sides' gathered state.
+#[test]
+fn cracking_prism_prakash_hjelmstad_checkpoints_and_restarts_on_n_ranks() {
+    checkpoints_and_restarts_are_the_single_process_ones("prism-crack-ph.ron");
 }
 
 #[test]

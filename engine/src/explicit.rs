@@ -86,12 +86,21 @@ pub fn predict_gamma(domain: &Domain, s: &mut State, t_new: f64, damping: f64, g
         damping,
     };
     let w = if damping == 0.0 {
-        pass(domain, s, &|c: Dofs<'_>| {
+        pass_pieces(domain, s, &|c: Dofs<'_>| {
             predict_chunk::<false>(c, t_new, p)
         })
     } else {
-        pass(domain, s, &|c: Dofs<'_>| predict_chunk::<true>(c, t_new, p))
+        pass_pieces(domain, s, &|c: Dofs<'_>| predict_chunk::<true>(c, t_new, p))
     };
+    match w {
+        Ok(w) => add_predictor_work(s, w),
+        // Owner-computes: reduced with the corrector's sums, one collective per step fewer.
+        Err(pieces) => s.pending_predictor = Some(pieces),
+    }
+}
+
+/// The first half of the internal, external and damping work, from the predictor's sums.
+fn add_predictor_work(s: &mut State, w: Sums) {
     s.ledger.internal_work += 0.5 * w[0];
     s.ledger.external_work += 0.5 * w[1];
     s.ledger.damping_work += 0.5 * w[2];
@@ -133,11 +142,29 @@ pub fn correct_gamma(domain: &Domain, s: &mut State, t_new: f64, damping: f64, g
         dt: s.dt,
     };
     let w = if damping == 0.0 {
-        pass(domain, s, &|c: Dofs<'_>| {
+        pass_pieces(domain, s, &|c: Dofs<'_>| {
             correct_chunk::<false>(c, t_new, p)
         })
     } else {
-        pass(domain, s, &|c: Dofs<'_>| correct_chunk::<true>(c, t_new, p))
+        pass_pieces(domain, s, &|c: Dofs<'_>| correct_chunk::<true>(c, t_new, p))
+    };
+    let w = match w {
+        Ok(w) => w,
+        Err(pieces) => {
+            let (x, _) = domain.owner_computes().expect("an owner-computes domain");
+            let total = crate::dist::sums::n_chunks(domain.n_dofs());
+            match s.pending_predictor.take() {
+                // The predictor's sums of this step first, as one process adds them.
+                Some(pending) => {
+                    let [pw, w] = x.reduce_sets(total, &[&pending, &pieces])[..] else {
+                        unreachable!("two sets reduced")
+                    };
+                    add_predictor_work(s, pw);
+                    w
+                }
+                None => x.reduce(total, &pieces),
+            }
+        }
     };
     s.ledger.internal_work += 0.5 * w[0];
     s.ledger.external_work += 0.5 * w[1];
@@ -382,9 +409,28 @@ fn pass<F>(domain: &Domain, s: &mut State, chunk: &F) -> Sums
 where
     F: Fn(Dofs<'_>) -> Sums + Sync,
 {
+    match pass_pieces(domain, s, chunk) {
+        Ok(sums) => sums,
+        Err(pieces) => {
+            let (x, _) = domain.owner_computes().expect("an owner-computes domain");
+            x.reduce(crate::dist::sums::n_chunks(domain.n_dofs()), &pieces)
+        }
+    }
+}
+
+/// [`pass`] without the collective: `Ok` with the sums outside owner-computes, `Err` with this
+/// rank's tree pieces of them in an owner-computes run.
+fn pass_pieces<F>(
+    domain: &Domain,
+    s: &mut State,
+    chunk: &F,
+) -> Result<Sums, Vec<crate::dist::sums::TreePiece<3>>>
+where
+    F: Fn(Dofs<'_>) -> Sums + Sync,
+{
     let par = parallel(domain);
-    let Some((x, a)) = domain.owner_computes() else {
-        return reduce(dofs(domain, s), par, chunk);
+    let Some((_, a)) = domain.owner_computes() else {
+        return Ok(reduce(dofs(domain, s), par, chunk));
     };
     let n = domain.n_dofs();
     let dofs_of = a.advanced_dofs(domain.ndof);
@@ -411,8 +457,11 @@ where
     }
     let total = crate::dist::sums::n_chunks(n);
     let c0 = a.chunks.start;
-    let pieces = crate::dist::sums::pieces(total, a.chunks.clone(), &mut |c| sums[c - c0]);
-    x.reduce(total, &pieces)
+    Err(crate::dist::sums::pieces(
+        total,
+        a.chunks.clone(),
+        &mut |c| sums[c - c0],
+    ))
 }
 
 /// Apply `chunk` to every chunk of [`DOF_CHUNK`] DOFs of `d` and add up its sums in the fixed

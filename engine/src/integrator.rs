@@ -44,6 +44,12 @@ pub struct State {
     pub ledger: Ledger,
     /// The step this domain is advanced with [s].
     pub dt: f64,
+    /// Owner-computes ([`crate::dist::owner`]): this rank's tree pieces of the predictor's work
+    /// sums, not yet reduced over the ranks and not yet in the ledger. The corrector of the same
+    /// step ([`crate::explicit::correct_gamma`]) reduces them with its own in one collective
+    /// and adds them first: the ledger's sums in the one-process order, one collective fewer
+    /// per step. `None` between steps (and always outside owner-computes).
+    pub pending_predictor: Option<Vec<crate::dist::sums::TreePiece<3>>>,
 }
 
 impl State {
@@ -59,6 +65,7 @@ impl State {
             reaction: vec![0.0; n],
             ledger: Ledger::default(),
             dt,
+            pending_predictor: None,
         }
     }
 

@@ -137,11 +137,37 @@ pub trait ChunkExchange: Send + Sync {
     fn reduce(&self, total: usize, pieces: &[sums::TreePiece<3>]) -> [f64; 3] {
         let mine: Vec<f64> = pieces.iter().flat_map(sums::TreePiece::values).collect();
         let all: Vec<sums::TreePiece<3>> = self
-            .all_gather(&mine)
+            .all_gather_fixed(&mine, 0)
             .chunks_exact(5)
             .map(sums::TreePiece::from_values)
             .collect();
         sums::from_pieces(total, &all)
+    }
+
+    /// Owner-computes, a collective: [`ChunkExchange::reduce`] of several sets of pieces over
+    /// the same `total` chunks (each rank gives the same number of sets), in one
+    /// [`ChunkExchange::all_gather`]: each set as its count and 5 values per piece.
+    fn reduce_sets(&self, total: usize, sets: &[&[sums::TreePiece<3>]]) -> Vec<[f64; 3]> {
+        let mut mine = Vec::new();
+        for set in sets {
+            mine.push(set.len() as f64);
+            mine.extend(set.iter().flat_map(sums::TreePiece::values));
+        }
+        let all = self.all_gather_fixed(&mine, sets.len());
+        let mut pieces: Vec<Vec<sums::TreePiece<3>>> = vec![Vec::new(); sets.len()];
+        let mut at = 0;
+        while at < all.len() {
+            for set in &mut pieces {
+                let n = all[at] as usize;
+                let values = &all[at + 1..at + 1 + 5 * n];
+                set.extend(values.chunks_exact(5).map(sums::TreePiece::from_values));
+                at += 1 + 5 * n;
+            }
+        }
+        pieces
+            .iter()
+            .map(|set| sums::from_pieces(total, set))
+            .collect()
     }
 
     /// Owner-computes, a collective: every rank's `mine`, concatenated in rank order (the
@@ -150,6 +176,16 @@ pub trait ChunkExchange: Send + Sync {
     fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
         let _ = mine;
         unreachable!("all-gather of a transport without owner-computes");
+    }
+
+    /// Owner-computes, a collective: [`ChunkExchange::all_gather`] of values whose count on
+    /// each rank is the same at every call of the same `kind` (tree pieces: the chunks whose
+    /// sums a rank gives are fixed for the run, [`Advance::chunks`]), so that a transport may
+    /// exchange the counts once ([`ChunkExchange::reduce`] is kind 0, [`ChunkExchange::reduce_sets`]
+    /// of n sets kind n). The default: [`ChunkExchange::all_gather`].
+    fn all_gather_fixed(&self, mine: &[f64], kind: usize) -> Vec<f64> {
+        let _ = kind;
+        self.all_gather(mine)
     }
 
     /// Owner-computes, a collective: every rank's rows of `width` values (`mine` holds this
