@@ -47,7 +47,8 @@
 //! those of the first partition.
 //!
 //! Stops: a signal on any rank is agreed at the next force evaluation (its number rides with
-//! the exchange), so every rank ends at the same step boundary with status `interrupted`; a
+//! the exchange's all-gather; under owner-computes, whose force exchanges need none, with the
+//! next pass's tree pieces), so every rank ends at the same step boundary with status `interrupted`; a
 //! rank that dies makes `mpirun` end the others; a rank-0 failure that the others cannot see
 //! (an output error) aborts the job after rank 0 has printed its summary.
 
@@ -764,8 +765,41 @@ impl MpiExchange {
     /// One `MPI_Allgatherv` of every rank's `mine`, in rank order. The lengths first (an
     /// `MPI_Allgather`), but with `fixed = Some(kind)` only at the first call of that kind: the
     /// lengths are kept, and a later call whose own length differs panics (the others would
-    /// read a wrong split).
+    /// read a wrong split). A fixed kind (the tree pieces, after every pass) also carries the
+    /// rank's signal number: every rank agrees on the largest.
     fn gather_with_lens(&self, mine: &[f64], fixed: Option<usize>) -> Vec<f64> {
+        let Some(kind) = fixed else {
+            return self.gather_values(mine, None);
+        };
+        // The signal rides along (the force exchanges of owner-computes do not all-gather):
+        // agreed here, so at the same step on every rank.
+        let mut with_signal = Vec::with_capacity(mine.len() + 1);
+        with_signal.extend_from_slice(mine);
+        with_signal.push(f64::from(self.signal.load(Ordering::SeqCst)));
+        let (all, lens) = self.gather_values_and_lens(&with_signal, Some(kind));
+        let mut agreed = 0;
+        let mut out = Vec::with_capacity(all.len() - lens.len());
+        let mut at = 0;
+        for n in lens {
+            out.extend_from_slice(&all[at..at + n - 1]);
+            agreed = agreed.max(all[at + n - 1] as i32);
+            at += n;
+        }
+        if agreed != 0 {
+            AGREED.store(agreed, Ordering::SeqCst);
+        }
+        out
+    }
+
+    /// [`MpiExchange::gather_values_and_lens`] without the lengths.
+    fn gather_values(&self, mine: &[f64], fixed: Option<usize>) -> Vec<f64> {
+        self.gather_values_and_lens(mine, fixed).0
+    }
+
+    /// One `MPI_Allgatherv` of every rank's `mine`, in rank order, and every rank's length:
+    /// the lengths first (an `MPI_Allgather`), but with `fixed = Some(kind)` only at the first
+    /// call of that kind (kept; a later call whose own length differs panics).
+    fn gather_values_and_lens(&self, mine: &[f64], fixed: Option<usize>) -> (Vec<f64>, Vec<usize>) {
         let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
         let mut guard = self.inner.lock().unwrap_or_else(|e| e.into_inner());
         let clock = std::time::Instant::now();
@@ -804,7 +838,7 @@ impl MpiExchange {
         guard.stats.sent += mine.len() as u64;
         guard.stats.received += (at - mine.len()) as u64;
         guard.stats.seconds += clock.elapsed().as_secs_f64();
-        recv
+        (recv, lens)
     }
 }
 
@@ -955,6 +989,13 @@ impl ChunkExchange for MpiExchange {
         let tv = forces && !facet_tv.is_empty();
         // Every so many force evaluations the chunk times ride along too (rebalancing).
         let times = evaluation && self.owners.due();
+        if self.owner.is_some() && !forces && !with_energy && !times {
+            // Owner-computes with nothing more to all-gather: the signal rides with the next
+            // tree pieces' all-gather instead ([`MpiExchange::gather_with_lens`]).
+            stats.calls += 1;
+            stats.seconds += clock.elapsed().as_secs_f64();
+            return;
+        }
         send.clear();
         let mine = &chunks[self.rank];
         if let Some(sf) = slot_forces.as_deref().filter(|_| forces) {

@@ -7,11 +7,11 @@
 # a machine shared with other work the wall time of 2 ranks waits for CPU), with the load.
 # LDPM_DIST_REPLICATED=1: the distributed runs advance every particle on every rank (the path
 # before owner-computes), for comparison. Needs the
-# feature build: cargo build --release --features mpi. Run from the project root.
+# feature build: cargo build --release --features mpi (BIN=path: another binary). Run from the project root.
 set -euo pipefail
 repeat=${REPEAT:-3}
 scene=${SCENE:-bench/mpi/box-1e5.ron}
-bin=target/release/ldpm
+bin=${BIN:-target/release/ldpm}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1

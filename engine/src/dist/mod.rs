@@ -191,13 +191,16 @@ pub trait ChunkExchange: Send + Sync {
     /// Owner-computes, a collective: every rank's rows of `width` values (`mine` holds this
     /// rank's, one after another), whose first value is a key (an index, exact in f64),
     /// gathered and sorted by it, flat: the one-process order of per-item values computed by
-    /// their owners (an interface's multipliers, [`ChunkExchange::all_gather`]).
+    /// their owners (an interface's multipliers). A rank gives the same number of rows at every
+    /// call of a `width` on this exchange (the multipliers it owns: fixed for the run), so this
+    /// is [`ChunkExchange::all_gather_fixed`] of kind 1000 + `width`; values whose count varies
+    /// go through [`ChunkExchange::all_gather`].
     fn all_gather_rows(&self, mine: &[f64], width: usize) -> Vec<f64> {
         assert!(
             width > 0 && mine.len().is_multiple_of(width),
             "whole rows of {width}"
         );
-        let all = self.all_gather(mine);
+        let all = self.all_gather_fixed(mine, 1000 + width);
         let mut order: Vec<usize> = (0..all.len() / width).collect();
         order.sort_by(|&a, &b| all[a * width].total_cmp(&all[b * width]));
         order

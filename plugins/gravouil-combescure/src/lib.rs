@@ -874,10 +874,10 @@ fn share_free_velocity(link: &mut Link, l: &Domain) {
 }
 
 /// [`correct_fine`] in an owner-computes run: the rank owning a multiplier's particle (the
-/// same rank in every level: particles are owned by key ranges) computes it and S's link
-/// correction there; every rank receives every multiplier's λ, corrected a and v and power
-/// terms, writes a and v where it advances the DOF, and adds the powers in the one-process
-/// lanes (multiplier i in lane i mod 4, ascending i).
+/// same rank in every level: particles are owned by key ranges) computes λ and its power terms;
+/// every rank receives every multiplier's λ and power terms, applies S's link correction
+/// where it advances the DOF (the owner's arithmetic on the same values, so the same bits),
+/// and adds the powers in the one-process lanes (multiplier i in lane i mod 4, ascending i).
 fn correct_fine_owned(s: &mut Sub, link: &mut Link, j: usize, m: usize) -> f64 {
     let (x, adv) = s.domain.owner_computes().expect("an owner-computes domain");
     let nd = s.domain.ndof;
@@ -896,29 +896,32 @@ fn correct_fine_owned(s: &mut Sub, link: &mut Link, j: usize, m: usize) -> f64 {
         let (a, v) = (st.a[d] + q, st.v[d] + hs * q);
         let power = lambda * st.du[d];
         let next = lambda * (step * v + hdt * a);
-        mine.extend([i as f64, lambda, a, v, power, next]);
+        mine.extend([i as f64, lambda, power, next]);
     }
-    let rows = x.all_gather_rows(&mine, 6);
-    assert_eq!(rows.len() / 6, link.dof_s.len(), "every multiplier once");
+    let rows = x.all_gather_rows(&mine, 4);
+    assert_eq!(rows.len() / 4, link.dof_s.len(), "every multiplier once");
     let (mut power, mut next) = ([0.0; 4], [0.0; 4]);
-    for r in rows.chunks_exact(6) {
+    for r in rows.chunks_exact(4) {
         let i = r[0] as usize;
         let d = link.dof_s[i];
-        link.lambda_s[i] = r[1];
+        let lambda = r[1];
+        link.lambda_s[i] = lambda;
         if adv.advanced.contains(&(d / nd)) {
-            st.a[d] = r[2];
-            st.v[d] = r[3];
+            let q = lambda * link.k_s[i];
+            st.a[d] += q;
+            st.v[d] += hs * q;
         }
-        power[i % 4] += r[4];
-        next[i % 4] += r[5];
+        power[i % 4] += r[2];
+        next[i % 4] += r[3];
     }
     link.next_power_s = lanes(next);
     lanes(power)
 }
 
-/// [`correct_coarse`] in an owner-computes run: the owners compute L's link correction, power
-/// terms and extremes of their multipliers (and pinned interface DOFs); every rank receives
-/// them, writes a and v where it advances the DOF and adds the powers in multiplier order.
+/// [`correct_coarse`] in an owner-computes run: every rank applies L's link correction where
+/// it advances the DOF (λ is known everywhere after [`correct_fine_owned`]); the owners compute
+/// the power terms and extremes of their multipliers (and pinned interface DOFs), which every
+/// rank receives and adds in multiplier order.
 fn correct_coarse_owned(l: &mut Sub, s: &Sub, link: &mut Link) -> f64 {
     let (x, adv) = l.domain.owner_computes().expect("an owner-computes domain");
     let nd = l.domain.ndof;
@@ -929,17 +932,22 @@ fn correct_coarse_owned(l: &mut Sub, s: &Sub, link: &mut Link) -> f64 {
     let (mut jump, mut drift) = (0.0f64, 0.0f64);
     let mut mine = Vec::new();
     for (i, (&d, &ds)) in link.dof_l.iter().zip(&link.dof_s).enumerate() {
-        if !adv.owned.contains(&(d / nd)) {
+        let lambda = link.lambda_s[i];
+        link.lambda_l[i] = lambda;
+        if !adv.advanced.contains(&(d / nd)) {
             continue;
         }
-        let lambda = link.lambda_s[i];
         let q = -lambda * link.k_l[i];
-        let (a, v) = (st.a[d] + q, st.v[d] + hl * q);
-        let power = lambda * st.du[d];
-        let next = lambda * (step * v + hdt * a);
-        jump = jump.max((v - vs[ds]).abs());
-        drift = drift.max((st.u[d] - us[ds]).abs());
-        mine.extend([i as f64, a, v, power, next]);
+        st.a[d] += q;
+        st.v[d] += hl * q;
+        if adv.owned.contains(&(d / nd)) {
+            let (a, v) = (st.a[d], st.v[d]);
+            let power = lambda * st.du[d];
+            let next = lambda * (step * v + hdt * a);
+            jump = jump.max((v - vs[ds]).abs());
+            drift = drift.max((st.u[d] - us[ds]).abs());
+            mine.extend([i as f64, power, next]);
+        }
     }
     for &(is, il) in &link.pinned {
         if adv.owned.contains(&(il / nd)) {
@@ -948,26 +956,19 @@ fn correct_coarse_owned(l: &mut Sub, s: &Sub, link: &mut Link) -> f64 {
         }
     }
     // The extremes are maxima: any order of the ranks gives the one-process value.
-    mine.extend([-1.0, jump, drift, 0.0, 0.0]);
-    let rows = x.all_gather_rows(&mine, 5);
+    mine.extend([-1.0, jump, drift]);
+    let rows = x.all_gather_rows(&mine, 3);
     let (mut power, mut next) = (0.0, 0.0);
     let (mut jump, mut drift) = (0.0f64, 0.0f64);
     let mut count = 0;
-    for r in rows.chunks_exact(5) {
+    for r in rows.chunks_exact(3) {
         if r[0] < 0.0 {
             jump = jump.max(r[1]);
             drift = drift.max(r[2]);
             continue;
         }
-        let i = r[0] as usize;
-        let d = link.dof_l[i];
-        link.lambda_l[i] = link.lambda_s[i];
-        if adv.advanced.contains(&(d / nd)) {
-            st.a[d] = r[1];
-            st.v[d] = r[2];
-        }
-        power += r[3];
-        next += r[4];
+        power += r[1];
+        next += r[2];
         count += 1;
     }
     assert_eq!(count, link.dof_l.len(), "every multiplier once");
