@@ -1,14 +1,15 @@
 //! `ldpm run` on several MPI ranks (feature `mpi`, issue 14): `mpirun -np N ldpm run SCENE`.
 //!
-//! **Owner-computes** (central difference and Gravouil–Combescure, every material and boundary;
+//! **Owner-computes** (every integrator of the workspace — central difference,
+//! Gravouil–Combescure, Prakash–Hjelmstad — with every material and boundary;
 //! [`ldpm_engine::dist::owner`]): each rank advances only the particles it owns (a Morton key
 //! range), one `MPI_Alltoallv` before each force evaluation brings the u, θ of its ghosts
 //! from their owners, one after it the slot forces of other ranks' chunks on its particles,
 //! and every per-DOF sum is the tree's from every rank's pieces (an `MPI_Allgatherv` of a
 //! few values); the whole state is gathered (`MPI_Allgatherv` of the owned DOFs) only before
 //! a history row, a snapshot or a checkpoint. What follows describes the replicated path,
-//! which the other integrators (and `LDPM_DIST_REPLICATED=1`) take: every rank advances every
-//! particle.
+//! which a plugin integrator that does not declare `Stepper::owner_computes` (and
+//! `LDPM_DIST_REPLICATED=1`) takes: every rank advances every particle.
 //!
 //! Every rank loads and prepares the same scene (the same bits: building is deterministic) and
 //! runs the same time loop. The facet work — the force kernels, nearly all of a step — is
@@ -48,7 +49,8 @@
 //!
 //! Stops: a signal on any rank is agreed at the next force evaluation (its number rides with
 //! the exchange's all-gather; under owner-computes, whose force exchanges need none, with the
-//! next pass's tree pieces), so every rank ends at the same step boundary with status `interrupted`; a
+//! next fixed-length all-gather: the corrector's tree pieces, a kinetic-energy reduction or an
+//! interface's rows), so every rank ends at the same step boundary with status `interrupted`; a
 //! rank that dies makes `mpirun` end the others; a rank-0 failure that the others cannot see
 //! (an output error) aborts the job after rank 0 has printed its summary.
 
@@ -765,8 +767,8 @@ impl MpiExchange {
     /// One `MPI_Allgatherv` of every rank's `mine`, in rank order. The lengths first (an
     /// `MPI_Allgather`), but with `fixed = Some(kind)` only at the first call of that kind: the
     /// lengths are kept, and a later call whose own length differs panics (the others would
-    /// read a wrong split). A fixed kind (the tree pieces, after every pass) also carries the
-    /// rank's signal number: every rank agrees on the largest.
+    /// read a wrong split). A fixed kind (the tree pieces after every pass, an interface's rows)
+    /// also carries the rank's signal number: every rank agrees on the largest.
     fn gather_with_lens(&self, mine: &[f64], fixed: Option<usize>) -> Vec<f64> {
         let Some(kind) = fixed else {
             return self.gather_values(mine, None);

@@ -85,6 +85,11 @@ struct OwnerRank {
     owners: Vec<u32>,
     plan: OwnerPlan,
     board: Arc<Board>,
+    /// Per kind of `all_gather_fixed`: this rank's length at its first call, and the calls.
+    fixed: Mutex<Vec<(usize, usize, u64)>>,
+    /// The calls whose length differed from the kind's first (the MPI transport would have
+    /// split every rank's values wrongly); asserted in the main thread.
+    changed: Mutex<Vec<String>>,
 }
 
 impl ChunkExchange for OwnerRank {
@@ -144,6 +149,26 @@ impl ChunkExchange for OwnerRank {
     }
     fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
         self.board.all_gather(self.rank, mine.to_vec()).concat()
+    }
+    /// As the MPI transport, which exchanges a kind's lengths only once: the length of a kind
+    /// must not change on a rank.
+    fn all_gather_fixed(&self, mine: &[f64], kind: usize) -> Vec<f64> {
+        let mut fixed = self.fixed.lock().unwrap();
+        match fixed.iter_mut().find(|f| f.0 == kind) {
+            Some(f) => {
+                if f.1 != mine.len() {
+                    self.changed.lock().unwrap().push(format!(
+                        "kind {kind}: {} values, {} at the first call",
+                        mine.len(),
+                        f.1
+                    ));
+                }
+                f.2 += 1;
+            }
+            None => fixed.push((kind, mine.len(), 1)),
+        }
+        drop(fixed);
+        self.all_gather(mine)
     }
     fn gather_owned(&self, arrays: &mut [&mut [f64]], only: Option<&[u32]>, to_root: bool) {
         assert!(
@@ -262,17 +287,21 @@ fn advance(
 /// Per rank: the trace; per part, the particles it neither advanced nor received whose u was
 /// still the initial one before the gather (and how many there were), the first (array, DOF)
 /// it advances whose value differed from the one process's before the gather, and how many
-/// particles it advanced.
+/// particles it advanced; per part, the fixed-length all-gathers whose length changed, and
+/// how many such calls there were.
 struct RankRun {
     trace: Trace,
     untouched: Vec<(usize, usize)>,
     advanced_differs: Vec<Option<(usize, usize)>>,
     advanced: Vec<usize>,
+    fixed_changed: Vec<Vec<String>>,
+    fixed_calls: Vec<u64>,
 }
 
 fn rank_run(text: &str, rank: usize, ranks: usize, boards: &[Arc<Board>], one: &Trace) -> RankRun {
     let steps = one.steps.len() as u32;
     let mut prep = common::prepared(text);
+    let mut exchanges: Vec<Arc<OwnerRank>> = Vec::new();
     assert!(prep.stepper.owner_computes());
     let u0: Vec<Vec<f64>> = prep
         .stepper
@@ -311,7 +340,10 @@ fn rank_run(text: &str, rank: usize, ranks: usize, boards: &[Arc<Board>], one: &
                     owners: dec.chunk_owner[k].clone(),
                     plan: plan.clone(),
                     board: boards[k].clone(),
+                    fixed: Mutex::new(Vec::new()),
+                    changed: Mutex::new(Vec::new()),
                 });
+                exchanges.push(x.clone());
                 assert!(d.set_exchange(x).is_ok());
                 plan
             })
@@ -351,6 +383,14 @@ fn rank_run(text: &str, rank: usize, ranks: usize, boards: &[Arc<Board>], one: &
         untouched,
         advanced_differs,
         advanced: plans.iter().map(|p| p.advance.advanced.len()).collect(),
+        fixed_changed: exchanges
+            .iter()
+            .map(|x| x.changed.lock().unwrap().clone())
+            .collect(),
+        fixed_calls: exchanges
+            .iter()
+            .map(|x| x.fixed.lock().unwrap().iter().map(|f| f.2).sum())
+            .collect(),
     }
 }
 
@@ -402,6 +442,13 @@ fn owner_computes_is_the_one_process_run_over(text: &str, steps: u32) {
                 r.untouched.iter().any(|&(_, far)| far > 0),
                 "{ranks} ranks, rank {rank}: every particle of every part touched"
             );
+            for (k, changed) in r.fixed_changed.iter().enumerate() {
+                assert!(
+                    changed.is_empty(),
+                    "{ranks} ranks, rank {rank}, part {k}: fixed-length all-gathers changed length: {changed:?}"
+                );
+                assert!(r.fixed_calls[k] > 0, "part {k}: no fixed-length all-gather");
+            }
             assert_eq!(
                 r.trace.row, one.row,
                 "{ranks} ranks, rank {rank}: the integrator's columns"
@@ -523,4 +570,18 @@ fn assert_ph_iterates(text: &str) {
         .map(|r| r.1)
         .unwrap();
     assert!(iterations > 0.0, "{report:?}");
+}
+
+/// The dog-bone with GravouilCombescure on the automatic ladder of levels (`ByStableStep()`:
+/// four levels, 1e-7 to 8e-7 s): a middle level's exchange serves two links (the one below
+/// it as L, the one above it as S), each with its own interface rows.
+#[test]
+fn owner_computes_gravouil_combescure_on_four_levels_gives_the_one_process_run() {
+    let text = include_str!("data/mpi/dogbone-gc.ron").replace(
+        "splitter: ByStableStep(threshold: 4.5e-7)",
+        "splitter: ByStableStep()",
+    );
+    let prep = common::prepared(&text);
+    assert_eq!(prep.stepper.parts().len(), 4, "four levels");
+    owner_computes_is_the_one_process_run_over(&text, 30);
 }

@@ -295,10 +295,13 @@ pub trait Stepper: Send {
     fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut crate::model::Domain)) {
         let _ = f;
     }
-    /// Whether every pass of this stepper over a domain's DOFs goes through the explicit
-    /// stages of [`crate::explicit`] alone, so that a distributed run may advance each
-    /// particle on its owner only ([`crate::dist::owner`]; the stepper must then implement
-    /// [`Stepper::gather_state`]). The default: no (every rank advances every particle).
+    /// Whether a distributed run may advance each particle on its owner only
+    /// ([`crate::dist::owner`]): every pass of this stepper over a domain's DOFs goes through
+    /// the explicit stages of [`crate::explicit`], and any loop of its own (an interface's
+    /// links) touches only the DOFs the rank advances and gets every value owned elsewhere
+    /// through the domain's exchange ([`crate::dist::ChunkExchange::all_gather_rows`]); the
+    /// stepper must then implement [`Stepper::gather_state`]. The default: no (every rank
+    /// advances every particle).
     fn owner_computes(&self) -> bool {
         false
     }

@@ -119,7 +119,8 @@ pub trait ChunkExchange: Send + Sync {
     /// it every chunk's slot forces. `Some`: the integrator's per-DOF passes run over
     /// [`Advance::advanced`] only, [`ChunkExchange::halo`] comes before every force
     /// evaluation, [`ChunkExchange::exchange`] completes only the slots of the particles the
-    /// rank advances, and every per-DOF sum goes through [`ChunkExchange::reduce`].
+    /// rank advances, and every per-DOF sum goes through [`ChunkExchange::reduce`] (or
+    /// [`ChunkExchange::reduce_sets`], several sums in one collective).
     fn advance(&self) -> Option<&Advance> {
         None
     }
@@ -133,7 +134,7 @@ pub trait ChunkExchange: Send + Sync {
 
     /// Owner-computes, a collective: the tree sum over `total` DOF chunks from every rank's
     /// `pieces` (its pieces of [`Advance::chunks`], [`sums::pieces`]): the one-process bits.
-    /// Through [`ChunkExchange::all_gather`], 5 values per piece.
+    /// Through [`ChunkExchange::all_gather_fixed`] (kind 0), 5 values per piece.
     fn reduce(&self, total: usize, pieces: &[sums::TreePiece<3>]) -> [f64; 3] {
         let mine: Vec<f64> = pieces.iter().flat_map(sums::TreePiece::values).collect();
         let all: Vec<sums::TreePiece<3>> = self
@@ -146,7 +147,8 @@ pub trait ChunkExchange: Send + Sync {
 
     /// Owner-computes, a collective: [`ChunkExchange::reduce`] of several sets of pieces over
     /// the same `total` chunks (each rank gives the same number of sets), in one
-    /// [`ChunkExchange::all_gather`]: each set as its count and 5 values per piece.
+    /// [`ChunkExchange::all_gather_fixed`] (kind: the number of sets): each set as its count
+    /// and 5 values per piece.
     fn reduce_sets(&self, total: usize, sets: &[&[sums::TreePiece<3>]]) -> Vec<[f64; 3]> {
         let mut mine = Vec::new();
         for set in sets {

@@ -73,10 +73,12 @@
 //! - A ratio suggested by the splitter is capped so that every level's step stays within 0.95
 //!   of its guaranteed stable step as built (after the interface masses are split).
 //! - *Distributed runs* (owner-computes, `ldpm_engine::dist::owner`): every level's explicit
-//!   stages run over the particles a rank advances; the links are computed by the owners of
-//!   the interface particles (the same rank on both copies), and every rank receives every
-//!   multiplier's λ, corrected a, v and power terms, so the powers are added in the
-//!   one-process lanes and order (the jump and drift are maxima): the one-process bits.
+//!   stages run over the particles a rank advances; the multipliers and the power terms are
+//!   computed by the owners of the interface particles (the same rank on both copies), every
+//!   rank receives every multiplier's λ and power terms and applies the link corrections
+//!   itself where it advances the DOF (the owner's arithmetic on the same values), and the
+//!   powers are added in the one-process lanes and order (the jump and drift are maxima): the
+//!   one-process bits.
 //! - With one level (no facet on finer levels) the integrator is central difference with the
 //!   step of that level; with every ratio 1 and any plan it reproduces central difference to
 //!   round-off.
