@@ -123,6 +123,8 @@ pub fn run(args: &RunArgs, reg: &Registry, exec: &Exec) -> Option<Result<(), Fai
         )));
     }
     let rank = world.rank() as usize;
+    // Set-up work the ranks share (`Stepper::share_setup`) waits for `distribute`.
+    ldpm_engine::integrator::set_shared_setup(true);
     let loaded = load(args, reg, exec, rank);
     // Agree that every rank has loaded the scene (and checkpoint) before any enters a
     // collective (the exchanges' communicators, the time loop): a failure on some ranks only
@@ -252,6 +254,10 @@ fn distribute(
     rank: usize,
     size: usize,
 ) -> Ready {
+    // Set-up the ranks share (PrakashHjelmstad's fine flexibility, a column set per rank),
+    // while every part is still whole.
+    prep.stepper
+        .share_setup(rank, size, &mut |mine| world_all_gather(world, mine));
     let h = prep.stepper.macro_step();
     let mut exchanges: Vec<Arc<MpiExchange>> = Vec::new();
     let pieces;
@@ -588,6 +594,26 @@ fn counts_and_displs(lens: &[usize], too_many: &str) -> (Vec<Count>, Vec<Count>,
         at += n;
     }
     (lens.iter().map(|&n| count(n)).collect(), displs, at)
+}
+
+/// Every rank's `mine` over `world`, concatenated in rank order: the lengths (`MPI_Allgather`),
+/// then the values (`MPI_Allgatherv`; at most 2^31 − 1 in all).
+fn world_all_gather(world: &SimpleCommunicator, mine: &[f64]) -> Vec<f64> {
+    let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
+    let size = world.size() as usize;
+    let mut lens = vec![0 as Count; size];
+    world.all_gather_into(
+        &Count::try_from(mine.len()).expect("an all-gather of at most 2^31 - 1 values"),
+        &mut lens[..],
+    );
+    let lens: Vec<usize> = lens.iter().map(|&n| n as usize).collect();
+    let (counts, displs, at) = counts_and_displs(&lens, "an all-gather of 2^31 - 1 values");
+    let mut recv = vec![0.0; at];
+    {
+        let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
+        world.all_gather_varcount_into(mine, &mut part);
+    }
+    recv
 }
 
 /// One `MPI_Alltoallv`: `pack(q, out)` appends what this rank sends rank q, `recv_len(q)` is

@@ -241,6 +241,23 @@ impl Gather<'_> {
     }
 }
 
+/// Whether steppers built from now on leave the set-up work the ranks of a distributed run
+/// can share to [`Stepper::share_setup`] (see [`set_shared_setup`]).
+static SHARED_SETUP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// The distributed front-end, before it builds the scene on every rank: `true` lets steppers
+/// defer the set-up work that [`Stepper::share_setup`] will split among the ranks (and do it
+/// in the first [`Stepper::advance`] if nobody calls it). A process that runs alone leaves it
+/// `false`: every stepper then does all its set-up at build time.
+pub fn set_shared_setup(on: bool) {
+    SHARED_SETUP.store(on, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// See [`set_shared_setup`].
+pub fn shared_setup() -> bool {
+    SHARED_SETUP.load(std::sync::atomic::Ordering::SeqCst)
+}
+
 /// A running integrator: the state of its parts and how to advance it.
 pub trait Stepper: Send {
     /// Time advanced by one call of [`Stepper::advance`] [s].
@@ -294,6 +311,20 @@ pub trait Stepper: Send {
     /// (none) keeps the chunks where the first partition put them. Must not allocate.
     fn each_domain_mut(&mut self, f: &mut dyn FnMut(&mut crate::model::Domain)) {
         let _ = f;
+    }
+    /// A distributed run, a collective, once every rank has loaded the scene and before the
+    /// partition's exchanges are set (every part still whole on every rank): set-up work the
+    /// ranks may share, this rank `rank` of `ranks`, through `all_gather` (every rank's values
+    /// concatenated in rank order). Whatever it computes must be the bits one process computes
+    /// alone (in [`Stepper::advance`]'s first call, say). The default: nothing (all set-up done
+    /// at build time).
+    fn share_setup(
+        &mut self,
+        rank: usize,
+        ranks: usize,
+        all_gather: &mut dyn FnMut(&[f64]) -> Vec<f64>,
+    ) {
+        let _ = (rank, ranks, all_gather);
     }
     /// Whether a distributed run may advance each particle on its owner only
     /// ([`crate::dist::owner`]): every pass of this stepper over a domain's DOFs goes through
@@ -349,6 +380,14 @@ impl<S: Stepper + ?Sized> Stepper for Box<S> {
     }
     fn owner_computes(&self) -> bool {
         (**self).owner_computes()
+    }
+    fn share_setup(
+        &mut self,
+        rank: usize,
+        ranks: usize,
+        all_gather: &mut dyn FnMut(&[f64]) -> Vec<f64>,
+    ) {
+        (**self).share_setup(rank, ranks, all_gather)
     }
     fn gather_state(&mut self, what: Gather<'_>) {
         (**self).gather_state(what)

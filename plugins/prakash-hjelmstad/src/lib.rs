@@ -27,8 +27,10 @@
 //!    *fine flexibility*: F_ik = ∂c_i/∂Λ_k, the mean velocity at DOF i of the response of S
 //!    (from rest, through the m substeps, with S's stiffness) to a unit force Λ_k held over
 //!    the window. F is computed once at set-up by superposition — one run of m substeps per
-//!    multiplier on a scratch copy of S — and F + D is LU-factorised once; each coarse step
-//!    then costs one dense solve, O(n_λ²).
+//!    multiplier on a scratch copy of S, each from its material state as built — and F + D is
+//!    LU-factorised once; each coarse step then costs one dense solve, O(n_λ²). In a
+//!    distributed run the ranks compute the columns k ≡ rank (mod ranks) and all-gather them
+//!    (`Stepper::share_setup`): the same F.
 //! 4. S, *real pass*: the m substeps again with force +Λ_{n+1} on every substep instant
 //!    t_{n,j}, j = 1..m (link a^S += Λ/m_S, v^S += ½h Λ/m_S). The residual
 //!    R = c(Λ) + DΛ − Ṽ is then checked; on a linear S it is round-off. When it exceeds
@@ -369,6 +371,18 @@ pub struct PrakashHjelmstadStepper {
     snap: Snapshot,
     anderson: Anderson,
     built: Built,
+    /// The interface operator still to compute (until the first step).
+    pending: Option<Pending>,
+}
+
+/// A collective of a distributed run's set-up: every rank's values, concatenated in rank
+/// order ([`Stepper::share_setup`]).
+type AllGather<'a> = dyn FnMut(&[f64]) -> Vec<f64> + 'a;
+
+/// What the interface operator F + D is computed from: a copy of S as built (its material
+/// state untouched by any step).
+struct Pending {
+    scratch: Domain,
 }
 
 fn local_of(d: &Domain, p: u32) -> usize {
@@ -506,6 +520,7 @@ impl PrakashHjelmstad {
                 snap: Snapshot::default(),
                 anderson: Anderson::default(),
                 built,
+                pending: None,
             });
         }
         let big = m as f64 * dt;
@@ -530,21 +545,10 @@ impl PrakashHjelmstad {
         explicit::initialize(&mut ds, &mut ss, 0.0, 0.0);
         explicit::initialize(&mut dl, &mut sl, 0.0, 0.0);
         let mut link = link_dofs(&ds, &dl, interface, model.ndof());
-        let t0 = std::time::Instant::now();
-        let mut scratch = Domain::subset(model, s_facets, &[], &|p| share_s[p as usize]);
-        let flex = flexibility(&mut scratch, &link, m, dt, self.multiplier);
-        let n = link.dof_s.len();
-        let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
-        for i in 0..n {
-            for k in 0..n {
-                a[(i, k)] = flex[k * n + i];
-            }
-            a[(i, i)] += 0.5 * big * link.inv_ml[i];
-        }
-        link.lu = Some(a.clone().lu());
-        link.op = a;
-        link.rhs0 = nalgebra::DVector::zeros(n);
-        link.setup_seconds = t0.elapsed().as_secs_f64();
+        // The fine flexibility, on a copy of S as built ([`Pending`]): computed at the end of
+        // the build, or, in a distributed run, shared among the ranks (`Stepper::share_setup`).
+        let scratch = Domain::subset(model, s_facets, &[], &|p| share_s[p as usize]);
+        link.rhs0 = nalgebra::DVector::zeros(link.dof_s.len());
         couple_initial(&mut link, (&ds, &mut ss), (&dl, &mut sl));
         ss.ledger.initial_kinetic = ss.shadow_kinetic(&ds.mass);
         sl.ledger.initial_kinetic = sl.shadow_kinetic(&dl.mass);
@@ -562,9 +566,13 @@ impl PrakashHjelmstad {
             snap: Snapshot::default(),
             anderson: Anderson::default(),
             built,
+            pending: Some(Pending { scratch }),
         };
         st.link.c0 = st.c_term();
         st.link.c_now = st.link.c0;
+        if !ldpm_engine::integrator::shared_setup() {
+            st.finish_setup(None);
+        }
         Ok(st)
     }
 }
@@ -705,19 +713,32 @@ fn weights(kind: Multiplier, j: usize, m: usize) -> (f64, f64, f64) {
     }
 }
 
-/// The fine flexibility F (column k at `[k n .. (k + 1) n]`): the constrained quantity at
+/// Columns `columns` of the fine flexibility F (column `columns[c]` at `[c n .. (c + 1) n]`):
+/// the constrained quantity at
 /// every multiplier DOF of S's response from rest, through m substeps of central difference
 /// with S's stiffness and its prescribed DOFs held at zero, to a unit multiplier Λ_{n+1} at
 /// DOF k (with weights b_j). Computed with a small probe force (so that history-dependent
 /// laws stay in their initial elastic range) and scaled back.
-fn flexibility(d: &mut Domain, link: &Link, m: usize, h: f64, kind: Multiplier) -> Vec<f64> {
+fn flexibility(
+    d: &mut Domain,
+    link: &Link,
+    m: usize,
+    h: f64,
+    kind: Multiplier,
+    columns: &[usize],
+) -> Vec<f64> {
     let n = link.dof_s.len();
     let nd = d.n_dofs();
-    let mut out = vec![0.0; n * n];
+    let mut out = vec![0.0; n * columns.len()];
     let (mut u, mut v, mut a, mut f) = (vec![0.0; nd], vec![0.0; nd], vec![0.0; nd], vec![0.0; nd]);
     let pres: Vec<usize> = d.prescribed.iter().map(|p| p.dof).collect();
     let big = m as f64 * h;
-    for k in 0..n {
+    // Every column from the material state as built (the probes stay elastic, but a law may
+    // still record them), so a column is the same whichever others a process computes.
+    let (history, sigma) = (d.history.clone(), d.sigma.clone());
+    for (c, &k) in columns.iter().enumerate() {
+        d.history.copy_from_slice(&history);
+        d.sigma.copy_from_slice(&sigma);
         let dk = link.dof_s[k];
         // Displacement of order 1e-9 m over the window from a free mass: far below any
         // softening threshold.
@@ -726,7 +747,7 @@ fn flexibility(d: &mut Domain, link: &Link, m: usize, h: f64, kind: Multiplier) 
         v.fill(0.0);
         a.fill(0.0);
         for j in 1..=m {
-            let (_, b, c) = weights(kind, j, m);
+            let (_, b, w) = weights(kind, j, m);
             for i in 0..nd {
                 u[i] += h * v[i] + 0.5 * h * h * a[i];
                 v[i] += 0.5 * h * a[i];
@@ -746,9 +767,9 @@ fn flexibility(d: &mut Domain, link: &Link, m: usize, h: f64, kind: Multiplier) 
             for i in 0..nd {
                 v[i] += 0.5 * h * a[i];
             }
-            if c != 0.0 {
+            if w != 0.0 {
                 for i in 0..n {
-                    out[k * n + i] += c * v[link.dof_s[i]] / probe;
+                    out[c * n + i] += w * v[link.dof_s[i]] / probe;
                 }
             }
         }
@@ -1139,6 +1160,53 @@ const COLUMNS: [&str; 5] = [
 ];
 
 impl PrakashHjelmstadStepper {
+    /// Compute the fine flexibility F and factorise F + D, unless done: every column here, or
+    /// (`share` = rank, ranks, all-gather of a distributed run) the columns k ≡ rank (mod
+    /// ranks) here and the others from the ranks that computed them. A column is the same
+    /// bits wherever it is computed ([`flexibility`]), so F is the one process's.
+    fn finish_setup(&mut self, share: Option<(usize, usize, &mut AllGather<'_>)>) {
+        let Some(mut pending) = self.pending.take() else {
+            return;
+        };
+        let t0 = std::time::Instant::now();
+        let (m, dt, kind) = (self.built.m, self.spec.dt, self.spec.multiplier);
+        let big = m as f64 * dt;
+        let link = &mut self.link;
+        let n = link.dof_s.len();
+        let scratch = &mut pending.scratch;
+        let flex = match share {
+            // One all-gather of every column (with its index): at most 2^31 - 1 values.
+            Some((rank, ranks, all_gather)) if ranks > 1 && n * (n + 1) <= i32::MAX as usize => {
+                let columns: Vec<usize> = (rank..n).step_by(ranks).collect();
+                let part = flexibility(scratch, link, m, dt, kind, &columns);
+                let mut mine = Vec::with_capacity(columns.len() * (n + 1));
+                for (c, &k) in columns.iter().enumerate() {
+                    mine.push(k as f64);
+                    mine.extend_from_slice(&part[c * n..(c + 1) * n]);
+                }
+                let all = all_gather(&mine);
+                assert_eq!(all.len(), n * (n + 1), "every column of F once");
+                let mut flex = vec![0.0; n * n];
+                for column in all.chunks_exact(n + 1) {
+                    let k = column[0] as usize;
+                    flex[k * n..(k + 1) * n].copy_from_slice(&column[1..]);
+                }
+                flex
+            }
+            _ => flexibility(scratch, link, m, dt, kind, &(0..n).collect::<Vec<_>>()),
+        };
+        let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            for k in 0..n {
+                a[(i, k)] = flex[k * n + i];
+            }
+            a[(i, i)] += 0.5 * big * link.inv_ml[i];
+        }
+        link.lu = Some(a.clone().lu());
+        link.op = a;
+        link.setup_seconds = t0.elapsed().as_secs_f64();
+    }
+
     /// The ratio m in use.
     pub fn ratio_in_use(&self) -> usize {
         self.built.m
@@ -1204,6 +1272,7 @@ impl Stepper for PrakashHjelmstadStepper {
     }
 
     fn advance(&mut self, t: f64) {
+        self.finish_setup(None);
         let (dt, m) = (self.spec.dt, self.built.m);
         let big = m as f64 * dt;
         let t_new = t + big;
@@ -1304,6 +1373,15 @@ impl Stepper for PrakashHjelmstadStepper {
             f(&mut s.domain);
         }
         f(&mut self.l.domain);
+    }
+    /// The fine flexibility's columns split among the ranks, then all-gathered.
+    fn share_setup(
+        &mut self,
+        rank: usize,
+        ranks: usize,
+        all_gather: &mut dyn FnMut(&[f64]) -> Vec<f64>,
+    ) {
+        self.finish_setup(Some((rank, ranks, all_gather)));
     }
     /// The explicit stages on both sides, the link by the owners of the interface particles;
     /// the interface problem (F + D, the Anderson memory) on every rank, on the same values.
