@@ -600,18 +600,27 @@ fn counts_and_displs(lens: &[usize], too_many: &str) -> (Vec<Count>, Vec<Count>,
 /// then the values (`MPI_Allgatherv`; at most 2^31 − 1 in all).
 fn world_all_gather(world: &SimpleCommunicator, mine: &[f64]) -> Vec<f64> {
     let _serial = MPI_CALLS.lock().unwrap_or_else(|e| e.into_inner());
-    let size = world.size() as usize;
-    let mut lens = vec![0 as Count; size];
-    world.all_gather_into(
-        &Count::try_from(mine.len()).expect("an all-gather of at most 2^31 - 1 values"),
+    let lens = gather_lens(world, mine.len());
+    gather_values(world, mine, &lens)
+}
+
+/// Every rank's length of an all-gather (`MPI_Allgather`), in rank order.
+fn gather_lens(comm: &SimpleCommunicator, len: usize) -> Vec<usize> {
+    let mut lens = vec![0 as Count; comm.size() as usize];
+    comm.all_gather_into(
+        &Count::try_from(len).expect("an all-gather of at most 2^31 - 1 values"),
         &mut lens[..],
     );
-    let lens: Vec<usize> = lens.iter().map(|&n| n as usize).collect();
-    let (counts, displs, at) = counts_and_displs(&lens, "an all-gather of 2^31 - 1 values");
+    lens.iter().map(|&n| n as usize).collect()
+}
+
+/// Every rank's `mine` (of the lengths `lens`), concatenated in rank order (`MPI_Allgatherv`).
+fn gather_values(comm: &SimpleCommunicator, mine: &[f64], lens: &[usize]) -> Vec<f64> {
+    let (counts, displs, at) = counts_and_displs(lens, "an all-gather of 2^31 - 1 values");
     let mut recv = vec![0.0; at];
     {
         let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
-        world.all_gather_varcount_into(mine, &mut part);
+        comm.all_gather_varcount_into(mine, &mut part);
     }
     recv
 }
@@ -797,7 +806,7 @@ impl MpiExchange {
     /// also carries the rank's signal number: every rank agrees on the largest.
     fn gather_with_lens(&self, mine: &[f64], fixed: Option<usize>) -> Vec<f64> {
         let Some(kind) = fixed else {
-            return self.gather_values(mine, None);
+            return self.gather_values_and_lens(mine, None).0;
         };
         // The signal rides along (the force exchanges of owner-computes do not all-gather):
         // agreed here, so at the same step on every rank.
@@ -819,11 +828,6 @@ impl MpiExchange {
         out
     }
 
-    /// [`MpiExchange::gather_values_and_lens`] without the lengths.
-    fn gather_values(&self, mine: &[f64], fixed: Option<usize>) -> Vec<f64> {
-        self.gather_values_and_lens(mine, fixed).0
-    }
-
     /// One `MPI_Allgatherv` of every rank's `mine`, in rank order, and every rank's length:
     /// the lengths first (an `MPI_Allgather`), but with `fixed = Some(kind)` only at the first
     /// call of that kind (kept; a later call whose own length differs panics).
@@ -843,28 +847,18 @@ impl MpiExchange {
                 lens
             }
             None => {
-                let mut lens = vec![0 as Count; self.size];
-                guard.comm.all_gather_into(
-                    &Count::try_from(mine.len()).expect("an all-gather of at most 2^31 - 1 values"),
-                    &mut lens[..],
-                );
+                let lens = gather_lens(&guard.comm, mine.len());
                 guard.stats.collectives += 1;
-                let lens: Vec<usize> = lens.iter().map(|&n| n as usize).collect();
                 if let Some(k) = fixed {
                     guard.fixed_lens.push((k, lens.clone()));
                 }
                 lens
             }
         };
-        let (counts, displs, at) = counts_and_displs(&lens, "an all-gather of 2^31 - 1 values");
-        let mut recv = vec![0.0; at];
-        {
-            let mut part = PartitionMut::new(&mut recv[..], &counts[..], &displs[..]);
-            guard.comm.all_gather_varcount_into(mine, &mut part);
-        }
+        let recv = gather_values(&guard.comm, mine, &lens);
         guard.stats.collectives += 1;
         guard.stats.sent += mine.len() as u64;
-        guard.stats.received += (at - mine.len()) as u64;
+        guard.stats.received += (recv.len() - mine.len()) as u64;
         guard.stats.seconds += clock.elapsed().as_secs_f64();
         (recv, lens)
     }

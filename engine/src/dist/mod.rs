@@ -46,7 +46,7 @@ pub mod rebalance;
 pub mod sums;
 
 pub use forces::ForcePlan;
-pub use owner::{Advance, OwnerPlan, Reads};
+pub use owner::{rank_maxima, share_owned, Advance, OwnerPlan, Reads};
 pub use rebalance::{ChunkMove, Owners, Rebalance};
 
 /// A distributed run's exchange of chunk results, set on each rank's domains
@@ -134,15 +134,9 @@ pub trait ChunkExchange: Send + Sync {
 
     /// Owner-computes, a collective: the tree sum over `total` DOF chunks from every rank's
     /// `pieces` (its pieces of [`Advance::chunks`], [`sums::pieces`]): the one-process bits.
-    /// Through [`ChunkExchange::all_gather_fixed`] (kind 0), 5 values per piece.
+    /// [`ChunkExchange::reduce_sets`] of one set.
     fn reduce(&self, total: usize, pieces: &[sums::TreePiece<3>]) -> [f64; 3] {
-        let mine: Vec<f64> = pieces.iter().flat_map(sums::TreePiece::values).collect();
-        let all: Vec<sums::TreePiece<3>> = self
-            .all_gather_fixed(&mine, 0)
-            .chunks_exact(5)
-            .map(sums::TreePiece::from_values)
-            .collect();
-        sums::from_pieces(total, &all)
+        self.reduce_sets(total, &[pieces])[0]
     }
 
     /// Owner-computes, a collective: [`ChunkExchange::reduce`] of several sets of pieces over
@@ -183,8 +177,7 @@ pub trait ChunkExchange: Send + Sync {
     /// Owner-computes, a collective: [`ChunkExchange::all_gather`] of values whose count on
     /// each rank is the same at every call of the same `kind` (tree pieces: the chunks whose
     /// sums a rank gives are fixed for the run, [`Advance::chunks`]), so that a transport may
-    /// exchange the counts once ([`ChunkExchange::reduce`] is kind 0, [`ChunkExchange::reduce_sets`]
-    /// of n sets kind n). The default: [`ChunkExchange::all_gather`].
+    /// exchange the counts once ([`ChunkExchange::reduce_sets`] of n sets is kind n). The default: [`ChunkExchange::all_gather`].
     fn all_gather_fixed(&self, mine: &[f64], kind: usize) -> Vec<f64> {
         let _ = kind;
         self.all_gather(mine)

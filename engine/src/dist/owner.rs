@@ -27,8 +27,46 @@
 //! particles — a surface, not the whole model.
 
 use super::sums::{chunks_starting_in, n_chunks};
-use crate::model::Assembly;
+use crate::model::{Assembly, Domain};
 use std::ops::Range;
+
+/// A collective in an owner-computes run: the owners of the DOFs `dofs` of domain `d` (one per
+/// item: an interface's multipliers) share their `values`, so that every rank holds every
+/// item's, as one process does ([`super::ChunkExchange::all_gather_rows`]). Nothing outside an
+/// owner-computes run.
+pub fn share_owned(d: &Domain, dofs: &[usize], values: &mut [f64]) {
+    let Some((x, a)) = d.owner_computes() else {
+        return;
+    };
+    let nd = d.ndof;
+    let mut mine = Vec::new();
+    for (i, (&v, &dof)) in values.iter().zip(dofs).enumerate() {
+        if a.owned.contains(&(dof / nd)) {
+            mine.extend([i as f64, v]);
+        }
+    }
+    let rows = x.all_gather_rows(&mine, 2);
+    assert_eq!(rows.len() / 2, values.len(), "every item's value once");
+    for r in rows.chunks_exact(2) {
+        values[r[0] as usize] = r[1];
+    }
+}
+
+/// Gathered rows of `width` values ([`super::ChunkExchange::all_gather_rows`]) in which each
+/// rank also gave one row of key −1 carrying its maxima of `K` non-negative values (an
+/// interface's velocity jump and drift): those rows sort first. Returns the maxima over the
+/// ranks (from 0; any order gives the same) and the other rows, in key order.
+pub fn rank_maxima<const K: usize>(rows: &[f64], width: usize) -> ([f64; K], &[f64]) {
+    let mut maxima = [0.0f64; K];
+    let mut at = 0;
+    for r in rows.chunks_exact(width).take_while(|r| r[0] < 0.0) {
+        for (m, &v) in maxima.iter_mut().zip(&r[1..=K]) {
+            *m = m.max(v);
+        }
+        at += width;
+    }
+    (maxima, &rows[at..])
+}
 
 /// What one rank advances of a domain, and which per-DOF chunk sums it gives.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]

@@ -851,30 +851,6 @@ fn untouched(model: &Model) -> Vec<u32> {
     (0..np as u32).filter(|&p| !touched[p as usize]).collect()
 }
 
-/// Owner-computes: after L's free state, the owners of the interface particles share their
-/// ẇ^L_{k+1} (every rank then holds every multiplier's, as one process does).
-fn share_free_velocity(link: &mut Link, l: &Domain) {
-    let Some((x, a)) = l.owner_computes() else {
-        return;
-    };
-    let nd = l.ndof;
-    let mut mine = Vec::new();
-    for (i, (&w, &d)) in link.w_l_k1.iter().zip(&link.dof_l).enumerate() {
-        if a.owned.contains(&(d / nd)) {
-            mine.extend([i as f64, w]);
-        }
-    }
-    let rows = x.all_gather_rows(&mine, 2);
-    assert_eq!(
-        rows.len() / 2,
-        link.w_l_k1.len(),
-        "every multiplier's free velocity once"
-    );
-    for r in rows.chunks_exact(2) {
-        link.w_l_k1[r[0] as usize] = r[1];
-    }
-}
-
 /// [`correct_fine`] in an owner-computes run: the rank owning a multiplier's particle (the
 /// same rank in every level: particles are owned by key ranges) computes λ and its power terms;
 /// every rank receives every multiplier's λ and power terms, applies S's link correction
@@ -960,20 +936,13 @@ fn correct_coarse_owned(l: &mut Sub, s: &Sub, link: &mut Link) -> f64 {
     // The extremes are maxima: any order of the ranks gives the one-process value.
     mine.extend([-1.0, jump, drift]);
     let rows = x.all_gather_rows(&mine, 3);
+    let ([jump, drift], rows) = ldpm_engine::dist::rank_maxima(&rows, 3);
     let (mut power, mut next) = (0.0, 0.0);
-    let (mut jump, mut drift) = (0.0f64, 0.0f64);
-    let mut count = 0;
     for r in rows.chunks_exact(3) {
-        if r[0] < 0.0 {
-            jump = jump.max(r[1]);
-            drift = drift.max(r[2]);
-            continue;
-        }
         power += r[1];
         next += r[2];
-        count += 1;
     }
-    assert_eq!(count, link.dof_l.len(), "every multiplier once");
+    assert_eq!(rows.len() / 3, link.dof_l.len(), "every multiplier once");
     link.next_power_l = -next;
     std::mem::swap(&mut link.w_l_k, &mut link.w_l_k1);
     link.max_jump = link.max_jump.max(jump);
@@ -1132,7 +1101,9 @@ fn step_level(
         for (w, &d) in link.w_l_k1.iter_mut().zip(&link.dof_l) {
             *w = v[d];
         }
-        share_free_velocity(link, &cur.domain);
+        // Owner-computes: the owners share their ẇ^L_{k+1} (every rank then holds every
+        // multiplier's, as one process does).
+        ldpm_engine::dist::share_owned(&cur.domain, &link.dof_l, &mut link.w_l_k1);
         let m = link.m;
         let dt_f = finer[k - 1].state.dt;
         for j in 0..m {

@@ -882,31 +882,6 @@ fn substep_owned(s: &mut Sub, link: &mut Link, tj: f64, j: usize, (aj, bj, cj): 
     }
 }
 
-/// Owner-computes, a collective: the owners of the multiplier DOFs `dofs` of domain `d` share
-/// their `values` (one per multiplier), so every rank holds every multiplier's, as one process
-/// does. Nothing outside an owner-computes run.
-fn share_owned(d: &Domain, dofs: &[usize], values: &mut [f64]) {
-    let Some((x, a)) = d.owner_computes() else {
-        return;
-    };
-    let nd = d.ndof;
-    let mut mine = Vec::new();
-    for (i, (&v, &dof)) in values.iter().zip(dofs).enumerate() {
-        if a.owned.contains(&(dof / nd)) {
-            mine.extend([i as f64, v]);
-        }
-    }
-    let rows = x.all_gather_rows(&mine, 2);
-    assert_eq!(
-        rows.len() / 2,
-        values.len(),
-        "every multiplier's value once"
-    );
-    for r in rows.chunks_exact(2) {
-        values[r[0] as usize] = r[1];
-    }
-}
-
 /// Owner-computes, a collective, after the pass of S that stands: its interface work added as
 /// one process adds it in [`substep`] (per substep, half the previous substep's next power at
 /// the predictor, then half its power, each a sum over the multipliers in order), from every
@@ -1026,22 +1001,15 @@ fn link_coarse_owned(l: &mut Sub, s: &Sub, link: &mut Link, big: f64) {
     }
     mine.extend([-1.0, jump, drift, 0.0, 0.0]);
     let rows = x.all_gather_rows(&mine, 5);
+    let ([jump, drift], rows) = ldpm_engine::dist::rank_maxima(&rows, 5);
     let (mut power, mut next, mut resid, mut c) = (0.0, 0.0, 0.0f64, 0.0);
-    let (mut jump, mut drift) = (0.0f64, 0.0f64);
-    let mut count = 0;
     for r in rows.chunks_exact(5) {
-        if r[0] < 0.0 {
-            jump = jump.max(r[1]);
-            drift = drift.max(r[2]);
-            continue;
-        }
         power += r[1];
         next += r[2];
         resid = resid.max(r[3]);
         c += r[4];
-        count += 1;
     }
-    assert_eq!(count, n, "every multiplier once");
+    assert_eq!(rows.len() / 5, n, "every multiplier once");
     link.next_power_l = -next;
     st.ledger.interface_work -= 0.5 * power;
     link.w_if.add(-0.5 * power);
@@ -1298,7 +1266,7 @@ impl Stepper for PrakashHjelmstadStepper {
         for (w, &d) in link.w_l.iter_mut().zip(&link.dof_l) {
             *w = l.state.v[d];
         }
-        share_owned(&l.domain, &link.dof_l, &mut link.w_l);
+        ldpm_engine::dist::share_owned(&l.domain, &link.dof_l, &mut link.w_l);
         let n = link.dof_s.len();
         // 2. S free pass (Λ_{n+1} = 0), then restore S.
         copy_state(&mut snap.state, &s.state);
@@ -1314,7 +1282,7 @@ impl Stepper for PrakashHjelmstadStepper {
         for j in 1..=m {
             substep(s, link, t + j as f64 * dt, j, weights(kind, j, m));
         }
-        share_owned(&s.domain, &link.dof_s, &mut link.acc);
+        ldpm_engine::dist::share_owned(&s.domain, &link.dof_s, &mut link.acc);
         restore(s, link, snap, w_if);
         // 3. The interface problem (F + D) Λ_{n+1} = Ṽ − c⁰.
         for i in 0..n {
@@ -1338,7 +1306,7 @@ impl Stepper for PrakashHjelmstadStepper {
             for j in 1..=m {
                 substep(s, link, t + j as f64 * dt, j, weights(kind, j, m));
             }
-            share_owned(&s.domain, &link.dof_s, &mut link.acc);
+            ldpm_engine::dist::share_owned(&s.domain, &link.dof_s, &mut link.acc);
             let (mut res, mut scale) = (0.0f64, 0.0f64);
             for i in 0..n {
                 let v_l = link.w_l[i] - 0.5 * big * link.inv_ml[i] * link.lam_new[i];
