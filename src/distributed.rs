@@ -28,14 +28,17 @@
 //! (`RunOptions::release_model_facets`), so after set-up a rank's memory for facets is mostly
 //! its share (8 bytes of ids per facet, the slot buffers and, for a law with a volumetric
 //! stress, the A ℓ t_V of every facet stay whole); set-up itself still builds the whole
-//! model and domains on every rank, and a checkpoint builds the whole domain's facet state
-//! on every rank for a moment.
+//! model and domains on every rank, and a restart reads every piece of the checkpoint on
+//! every rank.
 //!
 //! Only a chunk's owner keeps its facets' material history and tractions current, and a rank
 //! computes the tet volumetric strains ε_V of only the tets its chunks' facets read
-//! (`Domain::needed_tets`): a checkpoint gathers both from the owners
-//! ([`ChunkExchange::gather_chunks`]; each tet's ε_V from the owner of the first chunk that
-//! reads it), so rank 0 writes the single-process file, and a restart on any number of ranks reads it on every rank. Snapshots
+//! (`Domain::needed_tets`): at a checkpoint each rank writes the history and tractions of the
+//! chunks it owns (and, owner-computes, the state of the particles it owns) to its own piece
+//! (`checkpoint.pieces/`, [`ldpm_engine::checkpoint`]), rank 0 the rest (each tet's ε_V
+//! gathered to it from the owner of the first chunk that reads it:
+//! [`ChunkExchange::gather_chunks`]) and the list of pieces, and a restart on any number of
+//! ranks reads every piece on every rank. Snapshots
 //! are parallel VTU: each rank writes the pieces of its chunks' facets and its particles
 //! ([`run::Pieces`]), rank 0 the `.pvtu` files and the series.
 //!

@@ -251,13 +251,28 @@ fn ranks(np: usize, args: &[&str], code: i32) -> Output {
     o
 }
 
+/// Copy a run's output folder (its files and its checkpoint's pieces) to `to`.
+fn copy_folder(from: &Path, to: &Path) {
+    for sub in ["", "checkpoint.pieces"] {
+        std::fs::create_dir_all(to.join(sub)).unwrap();
+        for e in std::fs::read_dir(from.join(sub)).unwrap() {
+            let e = e.unwrap();
+            if e.file_type().unwrap().is_file() {
+                std::fs::copy(e.path(), to.join(sub).join(e.file_name())).unwrap();
+            }
+        }
+    }
+}
+
 /// Checkpoints and restarts of `scene` on N ranks:
-/// * with `output.checkpoint_every`, the checkpoint a 2-rank run writes at the end (its facet
-///   state gathered from the chunks' owners) is the single-process file byte for byte;
+/// * with `output.checkpoint_every`, a 2-rank run ends with a main file and the two pieces of
+///   its last step (those of the earlier checkpoints removed), the facet state in the pieces
+///   only: the main file is smaller than one process's by at least the facet state's bytes;
 /// * a run stopped after step k (`--stop-after`, status interrupted, exit 128) on 2 and on 3
-///   ranks writes the single-process checkpoint of step k byte for byte;
-/// * the restart of the 2-rank checkpoint on 2 ranks, and of the 3-rank one on one process,
-///   ends with the history.csv of the straight single-process run, byte for byte.
+///   ranks writes a checkpoint that one process, restarted from it and stopped at once (after
+///   the same step k), writes again as the single-process checkpoint of step k, byte for byte;
+/// * the restart of the 2-rank checkpoint on 2 and on 3 ranks, and of the 3-rank one on one
+///   process, ends with the history.csv of the straight single-process run, byte for byte.
 fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
     let dir = scratch(&format!("ck-{scene}"));
     let every = dir.join("every.ron");
@@ -289,9 +304,35 @@ fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
     assert!(n > 20, "{reference}");
     let two = dir.join("every2");
     run(2, &every, &two, &[], 0);
+    let pieces = |out: &Path| {
+        let mut v: Vec<(String, u64)> = std::fs::read_dir(out.join("checkpoint.pieces"))
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                let n = e.file_name().to_string_lossy().into_owned();
+                (n, e.metadata().unwrap().len())
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let last_pieces = pieces(&two);
+    let names: Vec<&str> = last_pieces.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            format!("step-{n:012}.rank-0-of-2.ldpmck"),
+            format!("step-{n:012}.rank-1-of-2.ldpmck")
+        ],
+        "the pieces of the last checkpoint only"
+    );
+    // The facet state (history, tractions) is in the pieces: what the main file lacks, and
+    // the pieces hold besides only their headers and chunk lists (8 B per chunk).
+    let in_pieces: u64 = last_pieces.iter().map(|(_, b)| b).sum();
+    let (whole, main) = (ck(&straight).len() as u64, ck(&two).len() as u64);
     assert!(
-        ck(&straight) == ck(&two),
-        "the 2-rank final checkpoint differs from one process's"
+        main < whole && whole - main < in_pieces && in_pieces - (whole - main) < 8192,
+        "main file {main} B, one process's {whole} B, pieces {in_pieces} B"
     );
     // Stopped half-way.
     let k = (n / 2).to_string();
@@ -317,13 +358,24 @@ fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
             stderr.contains("checkpoint written to"),
             "np {np}: {stderr}"
         );
+        assert_eq!(pieces(&out).len(), np, "np {np}: one piece per rank");
+        // One process restarted from it and stopped at once writes the whole state in one
+        // file: the single-process checkpoint.
+        let merged = dir.join(format!("merged{np}"));
+        copy_folder(&out, &merged);
+        let c = merged.join("checkpoint.ldpmck");
+        let mut again = vec!["--restart", c.to_str().unwrap()];
+        again.extend_from_slice(&stop);
+        run(0, &path, &merged, &again, 128);
         assert!(
-            ck(&out) == reference_ck,
-            "np {np}: the checkpoint of step {k} differs from one process's"
+            ck(&merged) == reference_ck,
+            "np {np}: the checkpoint of step {k}, merged on one process, differs from one process's"
         );
     }
-    // Restarts: 2 ranks from the 2-rank checkpoint, one process from the 3-rank one.
-    for (np, folder) in [(2, "half2"), (0, "half3")] {
+    // Restarts: 3 and 2 ranks from the 2-rank checkpoint (copied: the restarted run writes its
+    // own checkpoints into its folder), one process from the 3-rank one.
+    copy_folder(&dir.join("half2"), &dir.join("half2-on-3"));
+    for (np, folder) in [(3, "half2-on-3"), (2, "half2"), (0, "half3")] {
         let out = dir.join(folder);
         let c = out.join("checkpoint.ldpmck");
         let o = run(np, &path, &out, &["--restart", c.to_str().unwrap()], 0);
@@ -786,6 +838,108 @@ fn a_bad_checkpoint_is_refused_on_every_rank_with_one_message() {
     assert_eq!(stderr.matches("status: ").count(), 1, "{stderr}");
 }
 
+/// A distributed checkpoint whose piece is missing, or is the piece of another checkpoint, is
+/// refused with its name and the reason, on one process and (once) on 2 ranks; the previous
+/// checkpoint's pieces are removed once the next main file is written.
+#[test]
+fn a_missing_or_foreign_piece_is_refused_with_its_name() {
+    let dir = scratch("bad-pieces");
+    let scene = data("prism-crack-cd.ron");
+    let scene = scene.to_str().unwrap();
+    let stop = |k: &str, out: &Path| {
+        ranks(
+            2,
+            &[
+                "run",
+                scene,
+                "--out",
+                out.to_str().unwrap(),
+                "--stop-after",
+                k,
+            ],
+            128,
+        );
+    };
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    stop("100", &a);
+    stop("50", &b);
+    let name = |step: u64, r: usize| format!("step-{step:012}.rank-{r}-of-2.ldpmck");
+    let restart = |folder: &Path, np: usize| {
+        let out = folder.to_str().unwrap().to_string();
+        let ck = folder.join("checkpoint.ldpmck");
+        let args = [
+            "run",
+            scene,
+            "--out",
+            &out,
+            "--restart",
+            ck.to_str().unwrap(),
+        ];
+        let o = if np == 0 {
+            single(&args, 1)
+        } else {
+            ranks(np, &args, 1)
+        };
+        (ck, String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    // Missing.
+    let missing = dir.join("missing");
+    copy_folder(&a, &missing);
+    std::fs::remove_file(missing.join("checkpoint.pieces").join(name(100, 1))).unwrap();
+    for np in [0, 2] {
+        let (ck, stderr) = restart(&missing, np);
+        let want = format!(
+            "status: Error — checkpoint {}: piece checkpoint.pieces/{}: cannot read: No such file or directory (os error 2)",
+            ck.display(),
+            name(100, 1)
+        );
+        assert_eq!(stderr.matches(&want).count(), 1, "np {np}: {stderr}");
+    }
+    // Another checkpoint's piece under the listed name.
+    let foreign = dir.join("foreign");
+    copy_folder(&a, &foreign);
+    std::fs::copy(
+        b.join("checkpoint.pieces").join(name(50, 1)),
+        foreign.join("checkpoint.pieces").join(name(100, 1)),
+    )
+    .unwrap();
+    let (ck, stderr) = restart(&foreign, 0);
+    let want = format!(
+        "status: Error — checkpoint {}: piece checkpoint.pieces/{}: its contents' checksum is ",
+        ck.display(),
+        name(100, 1)
+    );
+    assert!(stderr.contains(&want), "{stderr}");
+    assert!(
+        stderr.contains(": a piece of another checkpoint"),
+        "{stderr}"
+    );
+    // A later checkpoint in the same folder removes the earlier pieces: run on from a's
+    // checkpoint (step 100) to step 150 on 2 ranks.
+    let ck = a.join("checkpoint.ldpmck");
+    let out = a.to_str().unwrap();
+    ranks(
+        2,
+        &[
+            "run",
+            scene,
+            "--out",
+            out,
+            "--restart",
+            ck.to_str().unwrap(),
+            "--stop-after",
+            "150",
+        ],
+        128,
+    );
+    let mut left: Vec<String> = std::fs::read_dir(a.join("checkpoint.pieces"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(left, [name(150, 0), name(150, 1)]);
+}
+
 /// `mpirun` of two programs (MPMD: `-np 1 A : -np 1 B`), one rank each, under a timeout: a
 /// failure on one rank only must end the job, never hang it. Returns the output.
 fn two_programs(a: &[&str], b: &[&str], timeout: Duration) -> Output {
@@ -1038,8 +1192,25 @@ fn chunks_moved_between_ranks_during_the_run_keep_the_single_process_outputs() {
         "3",
     ];
     rotated(3, &args, 128);
+    // Its pieces, written by the chunks' owners after the moves, merged on one process (a
+    // restart stopped at once): the single-process file.
+    let merged = dir.join("stop-np3-merged");
+    copy_folder(&three, &merged);
+    let c = merged.join("checkpoint.ldpmck");
+    let out = merged.to_str().unwrap();
+    let again = [
+        "run",
+        arg,
+        "--out",
+        out,
+        "--restart",
+        c.to_str().unwrap(),
+        "--stop-after",
+        "40",
+    ];
+    single(&again, 128);
     assert!(
-        ck(&one) == ck(&three),
+        ck(&one) == ck(&merged),
         "the checkpoint after chunks moved differs from one process's"
     );
 }

@@ -251,13 +251,16 @@ fn a_corrupted_checkpoint_is_refused_before_any_output_is_touched() {
         b"time,step\n",
         format!("checkpoint {p}: not an ldpm checkpoint (bad magic bytes)"),
     );
-    // Version 1 wrote the state in ascending model id (before the Morton numbering).
-    let mut v1 = good.clone();
-    v1[8] = 1;
-    refuse(
-        &v1,
-        format!("checkpoint {p}: checkpoint format version 1, this ldpm reads version 2"),
-    );
+    // Version 1 wrote the state in ascending model id (before the Morton numbering); version
+    // 2 had no facet-state tags and no list of pieces.
+    for old in [1u8, 2] {
+        let mut v = good.clone();
+        v[8] = old;
+        refuse(
+            &v,
+            format!("checkpoint {p}: checkpoint format version {old}, this ldpm reads version 3"),
+        );
+    }
     // A missing file.
     let missing = out.join("nothing.ldpmck");
     let s = run(&scene, &out, Some(&missing), None);

@@ -1,7 +1,7 @@
 //! Checkpoints: the whole state of a run in one versioned binary file, from which
 //! `ldpm run SCENE --restart FILE` continues bit for bit as if the run had never stopped.
 //!
-//! # File format (version 2)
+//! # File format (version 3)
 //!
 //! Every number is little-endian; there is no padding.
 //!
@@ -32,11 +32,34 @@
 //!    ([`save_domain`]: facet history, tractions, tet volumetric strains ε_V of the last force
 //!    evaluation) and kinematic state
 //!    ([`save_state`]: u, v, a, du, f_int, f_ext, reactions, the ledger, the step), then the
-//!    integrator's own state (multipliers, interpolation state, accelerator memory...).
+//!    integrator's own state (multipliers, interpolation state, accelerator memory...);
+//! 7. the pieces: a count (u32), then per piece its file name (string, relative to the
+//!    checkpoint's folder) and the FNV-1a checksum of its payload (u64).
+//!
+//! # Pieces (distributed runs)
+//!
+//! A domain's facet state (the material history and tractions of every facet: nearly all of a
+//! checkpoint) is written either inline (tag [`INLINE`], then the two lists) or, in a
+//! distributed run, in the ranks' **pieces** (tag [`IN_PIECES`], then the lengths of the whole
+//! domain's history and facets, u64 each): each rank writes the state of the chunks it owns to
+//! its own file, `checkpoint.pieces/step-S.rank-R-of-N.ldpmck` beside the main file, and no
+//! rank gathers the facet state of another. So, under owner-computes, is a part's kinematic
+//! state ([`save_state`]: tag [`IN_PIECES`], the number of DOFs (u64) and f_ext inline; u, v,
+//! a, du, f_int and the reactions of its owned DOFs in the pieces). A piece has the header
+//! above; its payload is the rank (u32), the number of ranks (u32), the macro step (u64), then
+//! per record saved with tag [`IN_PIECES`], in the order of the main file: for a domain's
+//! facet state its chunks' count (u64), their indices (domain chunk order, u64 each), and
+//! their history and tractions values, chunk after chunk (two lists of f64); for a kinematic
+//! state its first owned DOF (u64) and the six lists. A restart on any number of ranks, or on one process, reads every piece
+//! the main file lists and refuses a piece that is missing, damaged, of another checkpoint, or
+//! that does not cover every chunk exactly once. A restarted run that stops at once
+//! (`--stop-after` its step) on one process writes the whole state into one file again.
 //!
 //! A file is written to a temporary name in the same folder and renamed, so a run killed while
-//! writing leaves the previous checkpoint intact. A file whose magic, version, length or
-//! checksum is wrong is refused ([`CheckpointError`]) before anything is restored.
+//! writing leaves the previous checkpoint intact. The pieces are written before the main file
+//! (which names them by step) and the pieces of earlier steps removed after it, so that is
+//! true of a distributed checkpoint too. A file whose magic, version, length or checksum is
+//! wrong is refused ([`CheckpointError`]) before anything is restored.
 
 use crate::integrator::{Ledger, State};
 use crate::model::Domain;
@@ -47,8 +70,29 @@ pub const MAGIC: [u8; 8] = *b"LDPMCKPT";
 /// The format version this build writes and reads. Version 2 (2026-12-25): a domain's state
 /// arrays are in its particles' Morton order ([`Domain::local_particle`]), no longer in
 /// ascending model id, so a version 1 file would restore the right sizes onto the wrong
-/// particles and is refused.
-pub const VERSION: u32 = 2;
+/// particles and is refused. Version 3 (2026-12-25): a domain's facet state is tagged, inline
+/// or in the ranks' pieces, and the payload ends with the list of pieces (module docs).
+pub const VERSION: u32 = 3;
+/// Tag of a domain's facet state written in the main file.
+pub const INLINE: u8 = 0;
+/// Tag of a domain's facet state written in the ranks' pieces.
+pub const IN_PIECES: u8 = 1;
+/// The folder of a distributed checkpoint's pieces, beside its main file.
+pub const PIECES_DIR: &str = "checkpoint.pieces";
+
+/// The file name of rank `rank`'s piece (of `ranks`) of the checkpoint of macro step `step`,
+/// in [`PIECES_DIR`].
+pub fn piece_name(step: u64, rank: usize, ranks: usize) -> String {
+    format!("step-{step:012}.rank-{rank}-of-{ranks}.ldpmck")
+}
+
+/// The macro step of a piece's file name ([`piece_name`]); `None` for another name.
+pub fn piece_step(name: &str) -> Option<u64> {
+    let rest = name.strip_prefix("step-")?;
+    let (step, rest) = rest.split_once(".rank-")?;
+    rest.ends_with(".ldpmck").then_some(())?;
+    step.parse().ok()
+}
 /// Bytes before the payload: magic, version, length, checksum.
 pub const HEADER_BYTES: usize = 8 + 4 + 8 + 8;
 
@@ -96,6 +140,14 @@ pub enum CheckpointError {
     /// The scene changed since the checkpoint was written, in sections that affect the state.
     #[error("the scene changed since the checkpoint was written, in: {}; a restart needs the scene the checkpoint was written from (changes to output, health, title and compare are allowed)", .0.join(", "))]
     SceneChanged(Vec<String>),
+    /// A piece of a distributed checkpoint cannot be used.
+    #[error("piece {name}: {why}")]
+    Piece {
+        /// Its file name, in the checkpoint's folder.
+        name: String,
+        /// Why.
+        why: String,
+    },
     /// The integrator's stepper cannot save or restore its state.
     #[error("this integrator cannot be checkpointed (its stepper does not implement Stepper::save and Stepper::restore)")]
     Unsupported,
@@ -151,6 +203,9 @@ impl Default for Fnv {
 pub struct Writer {
     /// The payload so far.
     pub buf: Vec<u8>,
+    /// A rank's piece of a distributed checkpoint, when it writes one: [`save_domain`] then
+    /// writes the facet state of the rank's chunks here (module docs, "Pieces").
+    pub piece: Option<Box<Writer>>,
 }
 
 impl Writer {
@@ -208,6 +263,9 @@ impl Writer {
 pub struct Reader<'a> {
     buf: &'a [u8],
     pos: usize,
+    /// The pieces of a distributed checkpoint, rank by rank, each after its header
+    /// ([`restore_domain`] reads a domain's facet state from them).
+    pieces: Vec<Reader<'a>>,
 }
 
 impl<'a> Reader<'a> {
@@ -216,7 +274,20 @@ impl<'a> Reader<'a> {
         Reader {
             buf: payload,
             pos: 0,
+            pieces: Vec::new(),
         }
+    }
+    /// This reader with the pieces of its checkpoint (rank order, each after its header).
+    pub fn with_pieces(mut self, pieces: Vec<Reader<'a>>) -> Self {
+        self.pieces = pieces;
+        self
+    }
+    /// Fail unless every byte of every piece was read.
+    pub fn finish_pieces(&self) -> Result<(), CheckpointError> {
+        for p in &self.pieces {
+            p.finish("a piece of the checkpoint")?;
+        }
+        Ok(())
     }
     fn take(&mut self, n: usize, what: &'static str) -> Result<&'a [u8], CheckpointError> {
         if self.buf.len() - self.pos < n {
@@ -353,10 +424,28 @@ pub fn payload_of(mut bytes: Vec<u8>) -> Result<Vec<u8>, CheckpointError> {
 }
 
 /// Save the kinematic state of a part: u, v, a, du, f_int, f_ext, reactions, the ledger and
-/// the step.
-pub fn save_state(w: &mut Writer, s: &State) {
-    for v in [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.f_ext, &s.reaction] {
-        w.f64s(v);
+/// the step. With `owned` (a distributed owner-computes run writing pieces: the DOFs this rank
+/// owns, [`crate::dist::Advance::owned_dofs`]), u, v, a, du, f_int and the reactions go to the
+/// rank's piece, its owned DOFs only (the first DOF, then the six lists; no rank gathers
+/// another's), and the main file says how many DOFs there are.
+pub fn save_state(w: &mut Writer, s: &State, owned: Option<std::ops::Range<usize>>) {
+    match (owned, w.piece.is_some()) {
+        (Some(dofs), true) => {
+            w.u8(IN_PIECES);
+            w.u64(s.u.len() as u64);
+            w.f64s(&s.f_ext);
+            let piece = w.piece.as_mut().expect("checked");
+            piece.u64(dofs.start as u64);
+            for v in [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.reaction] {
+                piece.f64s(&v[dofs.clone()]);
+            }
+        }
+        _ => {
+            w.u8(INLINE);
+            for v in [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.f_ext, &s.reaction] {
+                w.f64s(v);
+            }
+        }
     }
     let l = &s.ledger;
     for x in [
@@ -371,15 +460,36 @@ pub fn save_state(w: &mut Writer, s: &State) {
     w.f64(s.dt);
 }
 
-/// Restore what [`save_state`] wrote into `s` (of the same size).
+/// Restore what [`save_state`] wrote into `s` (of the same size); a state in pieces is read
+/// from every piece of `r` ([`Reader::with_pieces`]), which must cover every DOF exactly once.
 pub fn restore_state(r: &mut Reader<'_>, s: &mut State) -> Result<(), CheckpointError> {
-    r.f64s_into("displacements", &mut s.u)?;
-    r.f64s_into("velocities", &mut s.v)?;
-    r.f64s_into("accelerations", &mut s.a)?;
-    r.f64s_into("displacement increments", &mut s.du)?;
-    r.f64s_into("internal forces", &mut s.f_int)?;
-    r.f64s_into("external forces", &mut s.f_ext)?;
-    r.f64s_into("reactions", &mut s.reaction)?;
+    match r.u8("the kinematic state")? {
+        INLINE => {
+            r.f64s_into("displacements", &mut s.u)?;
+            r.f64s_into("velocities", &mut s.v)?;
+            r.f64s_into("accelerations", &mut s.a)?;
+            r.f64s_into("displacement increments", &mut s.du)?;
+            r.f64s_into("internal forces", &mut s.f_int)?;
+            r.f64s_into("external forces", &mut s.f_ext)?;
+            r.f64s_into("reactions", &mut s.reaction)?;
+        }
+        IN_PIECES => {
+            let n = r.u64("the kinematic state")?;
+            if n != s.u.len() as u64 {
+                return Err(CheckpointError::Mismatch(format!(
+                    "kinematic state: {n} DOFs saved, {} here",
+                    s.u.len()
+                )));
+            }
+            r.f64s_into("external forces", &mut s.f_ext)?;
+            state_from_pieces(&mut r.pieces, s)?;
+        }
+        tag => {
+            return Err(CheckpointError::Mismatch(format!(
+                "kinematic state: tag {tag}, neither {INLINE} (inline) nor {IN_PIECES} (in pieces)"
+            )))
+        }
+    }
     s.ledger = Ledger {
         internal_work: r.f64("ledger")?,
         external_work: r.f64("ledger")?,
@@ -399,42 +509,190 @@ pub fn restore_state(r: &mut Reader<'_>, s: &mut State) -> Result<(), Checkpoint
 
 /// Save the state a domain carries between steps: the material history of its facets, their
 /// tractions of the last force evaluation and the tets' volumetric strains (every tet's, at
-/// the displacement of the last force evaluation). In a distributed run the facet state of
-/// every chunk is gathered from its owner first ([`Domain::facet_state`], a collective every
-/// rank joins), and so is each tet's ε_V from a rank that computes it
-/// ([`Domain::volumetric_strain_state`]: a rank computes only the tets its chunks read), so
+/// the displacement of the last force evaluation). In a distributed run each tet's ε_V is
+/// gathered from a rank that computes it ([`Domain::volumetric_strain_state`], a collective
+/// every rank joins: a rank computes only the tets its chunks read), and without a piece to
+/// write so is the facet state of every chunk from its owner ([`Domain::facet_state`]), so
 /// the bytes are those of one process.
+///
+/// With a piece to write ([`Writer::piece`], a distributed run's rank), the facet state goes
+/// there instead, the chunks this rank owns only ([`Domain::owned_facet_state`]): no rank
+/// gathers another's facets (module docs, "Pieces").
 pub fn save_domain(w: &mut Writer, d: &Domain) {
-    if d.exchange().is_some() {
-        let (history, sigma) = d.facet_state();
-        w.f64s(&history);
-        w.f64s(&sigma);
-        w.f64s(&d.volumetric_strain_state());
-    } else {
+    if d.exchange().is_none() {
         // A domain without an exchange stores every chunk: its arrays are the whole domain's.
+        w.u8(INLINE);
         w.f64s(&d.history);
         w.f64s(d.sigma.as_flattened());
         w.f64s(&d.eps_v);
+        return;
     }
+    if w.piece.is_some() {
+        let (nh, nf) = d.facet_state_len();
+        w.u8(IN_PIECES);
+        w.u64(nh as u64);
+        w.u64(nf as u64);
+        let piece = w.piece.as_mut().expect("checked");
+        let (chunks, history, sigma) = d.owned_facet_state();
+        piece.u64(chunks.len() as u64);
+        for c in chunks {
+            piece.u64(c as u64);
+        }
+        piece.f64s(&history);
+        piece.f64s(&sigma);
+    } else {
+        let (history, sigma) = d.facet_state();
+        w.u8(INLINE);
+        w.f64s(&history);
+        w.f64s(&sigma);
+    }
+    w.f64s(&d.volumetric_strain_state());
 }
 
 /// Restore what [`save_domain`] wrote into `d` (built from the same model and plan).
+/// A facet state in pieces is read from every piece of `r` ([`Reader::with_pieces`]).
 pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), CheckpointError> {
     // The whole domain's values (a rank that keeps only its chunks' facets keeps theirs).
     let (nh, nf) = d.facet_state_len();
     let mut history = vec![0.0; nh];
-    r.f64s_into("facet history", &mut history)?;
     let mut sigma = vec![0.0; 3 * nf];
-    r.f64s_into("facet tractions", &mut sigma)?;
+    match r.u8("the facet state")? {
+        INLINE => {
+            r.f64s_into("facet history", &mut history)?;
+            r.f64s_into("facet tractions", &mut sigma)?;
+        }
+        IN_PIECES => {
+            let (h, f) = (r.u64("the facet state")?, r.u64("the facet state")?);
+            if (h, f) != (nh as u64, nf as u64) {
+                return Err(CheckpointError::Mismatch(format!(
+                    "facet state: {h} history values and {f} facets saved, {nh} and {nf} here"
+                )));
+            }
+            from_pieces(
+                &mut r.pieces,
+                &d.chunk_history_spans(),
+                &d.chunk_sigma_spans(),
+                &mut history,
+                &mut sigma,
+            )?;
+        }
+        tag => {
+            return Err(CheckpointError::Mismatch(format!(
+                "facet state: tag {tag}, neither {INLINE} (inline) nor {IN_PIECES} (in pieces)"
+            )))
+        }
+    }
     d.set_facet_state(&history, &sigma);
     r.f64s_into("tet volumetric strains", &mut d.eps_v)?;
     Ok(())
 }
 
-/// Save one part: [`save_domain`] then [`save_state`].
+/// One domain's facet state from every piece, into the whole domain's `history` and `sigma`
+/// (chunk `c`'s values at `history_spans[c]` and `sigma_spans[c]`): every chunk must come from
+/// exactly one piece, and every value of a piece must belong to a chunk.
+fn from_pieces(
+    pieces: &mut [Reader<'_>],
+    history_spans: &[std::ops::Range<usize>],
+    sigma_spans: &[std::ops::Range<usize>],
+    history: &mut [f64],
+    sigma: &mut [f64],
+) -> Result<(), CheckpointError> {
+    let bad = |m: String| Err(CheckpointError::Mismatch(m));
+    if pieces.is_empty() {
+        return bad(
+            "the facet state is in the ranks' pieces, and the checkpoint lists none".into(),
+        );
+    }
+    let mut seen = vec![false; history_spans.len()];
+    for (rank, p) in pieces.iter_mut().enumerate() {
+        let n = p.u64("a piece's chunks")?;
+        let chunks = (0..n)
+            .map(|_| p.u64("a piece's chunks"))
+            .collect::<Result<Vec<u64>, _>>()?;
+        let h = p.f64s("a piece's facet history")?;
+        let s = p.f64s("a piece's facet tractions")?;
+        let (mut at_h, mut at_s) = (0, 0);
+        for c in chunks {
+            let Some(k) = usize::try_from(c).ok().filter(|&k| k < seen.len()) else {
+                return bad(format!(
+                    "the piece of rank {rank} holds chunk {c}; the domain has {} chunks",
+                    seen.len()
+                ));
+            };
+            if std::mem::replace(&mut seen[k], true) {
+                return bad(format!("chunk {k} of a domain is in two pieces"));
+            }
+            let (hs, ss) = (history_spans[k].clone(), sigma_spans[k].clone());
+            if at_h + hs.len() > h.len() || at_s + ss.len() > s.len() {
+                return bad(format!(
+                    "the piece of rank {rank} ends inside the values of chunk {k}"
+                ));
+            }
+            history[hs.clone()].copy_from_slice(&h[at_h..at_h + hs.len()]);
+            sigma[ss.clone()].copy_from_slice(&s[at_s..at_s + ss.len()]);
+            at_h += hs.len();
+            at_s += ss.len();
+        }
+        if (at_h, at_s) != (h.len(), s.len()) {
+            return bad(format!("the piece of rank {rank} holds values of no chunk"));
+        }
+    }
+    match seen.iter().position(|&s| !s) {
+        Some(k) => bad(format!("chunk {k} of a domain is in no piece")),
+        None => Ok(()),
+    }
+}
+
+/// One part's u, v, a, du, f_int and reactions from every piece (each its first DOF and the
+/// six lists of its owned DOFs): every DOF from exactly one piece.
+fn state_from_pieces(pieces: &mut [Reader<'_>], s: &mut State) -> Result<(), CheckpointError> {
+    let bad = |m: String| Err(CheckpointError::Mismatch(m));
+    let n = s.u.len();
+    let mut seen = vec![false; n];
+    for (rank, p) in pieces.iter_mut().enumerate() {
+        let start = p.u64("a piece's kinematic state")?;
+        let arrays = [
+            &mut s.u,
+            &mut s.v,
+            &mut s.a,
+            &mut s.du,
+            &mut s.f_int,
+            &mut s.reaction,
+        ];
+        let mut len = None;
+        for a in arrays {
+            let v = p.f64s("a piece's kinematic state")?;
+            let end = usize::try_from(start)
+                .ok()
+                .and_then(|b| b.checked_add(v.len()))
+                .filter(|&e| e <= n && len.is_none_or(|l| l == v.len()));
+            let Some(end) = end else {
+                return bad(format!(
+                    "the piece of rank {rank} holds {} values of the kinematic state from DOF {start}; the part has {n} DOFs",
+                    v.len()
+                ));
+            };
+            len = Some(v.len());
+            a[end - v.len()..end].copy_from_slice(&v);
+        }
+        let (b, l) = (start as usize, len.unwrap_or(0));
+        if let Some(k) = seen[b..b + l].iter().position(|&x| x) {
+            return bad(format!("DOF {} of a part is in two pieces", b + k));
+        }
+        seen[b..b + l].fill(true);
+    }
+    match seen.iter().position(|&x| !x) {
+        Some(k) => bad(format!("DOF {k} of a part is in no piece")),
+        None => Ok(()),
+    }
+}
+
+/// Save one part: [`save_domain`] then [`save_state`] (its owned DOFs in the rank's piece when
+/// the domain runs owner-computes and `w` has a piece).
 pub fn save_part(w: &mut Writer, d: &Domain, s: &State) {
     save_domain(w, d);
-    save_state(w, s);
+    let owned = d.owner_computes().map(|(_, a)| a.owned_dofs(d.ndof));
+    save_state(w, s, owned);
 }
 
 /// Restore one part written by [`save_part`].
@@ -457,6 +715,122 @@ mod tests {
         assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
         assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
         assert_eq!(fnv1a(b"foobar"), 0x8594_4171_f739_67e8);
+    }
+
+    /// A domain's facet state from pieces: placed chunk by chunk; a chunk in two pieces or in
+    /// none, values of no chunk, and no pieces at all are refused.
+    #[test]
+    fn facet_state_from_pieces_covers_every_chunk_once() {
+        // Three chunks: history spans of 2, 1, 2 values; tractions 3 values per facet.
+        let hs = [0..2, 2..3, 3..5];
+        let ss = [0..6, 6..9, 9..15];
+        let piece = |chunks: &[u64], h: &[f64], s: &[f64]| {
+            let mut w = Writer::new();
+            w.u64(chunks.len() as u64);
+            for &c in chunks {
+                w.u64(c);
+            }
+            w.f64s(h);
+            w.f64s(s);
+            w.buf
+        };
+        let sig = |c: f64| [c; 3];
+        let s2 = [sig(2.0), sig(2.5)].concat();
+        let s0 = [sig(0.0), sig(0.5)].concat();
+        let s1 = sig(1.0).to_vec();
+        let run = |bufs: &[Vec<u8>]| {
+            let mut readers: Vec<Reader> = bufs.iter().map(|b| Reader::new(b)).collect();
+            let (mut h, mut s) = (vec![f64::NAN; 5], vec![f64::NAN; 15]);
+            from_pieces(&mut readers, &hs, &ss, &mut h, &mut s).map(|()| (h, s))
+        };
+        // Rank 0 holds chunks 2 and 0 (any order), rank 1 chunk 1.
+        let a = piece(
+            &[2, 0],
+            &[20.0, 21.0, 0.0, 1.0],
+            &[s2.clone(), s0.clone()].concat(),
+        );
+        let b = piece(&[1], &[10.0], &s1);
+        let (h, s) = run(&[a.clone(), b.clone()]).unwrap();
+        assert_eq!(h, [0.0, 1.0, 10.0, 20.0, 21.0]);
+        assert_eq!(s, [s0.clone(), s1.clone(), s2.clone()].concat());
+        let err = |m: &str| Err(CheckpointError::Mismatch(m.into()));
+        assert_eq!(
+            run(std::slice::from_ref(&a)),
+            err("chunk 1 of a domain is in no piece")
+        );
+        assert_eq!(
+            run(&[a.clone(), b.clone(), b.clone()]),
+            err("chunk 1 of a domain is in two pieces")
+        );
+        let c = piece(&[1], &[10.0, 11.0], &s1);
+        assert_eq!(
+            run(&[a.clone(), c]),
+            err("the piece of rank 1 holds values of no chunk")
+        );
+        let d = piece(&[7], &[], &[]);
+        assert_eq!(
+            run(&[a.clone(), d]),
+            err("the piece of rank 1 holds chunk 7; the domain has 3 chunks")
+        );
+        let e = piece(&[1], &[], &[]);
+        assert_eq!(
+            run(&[a, e]),
+            err("the piece of rank 1 ends inside the values of chunk 1")
+        );
+        assert_eq!(
+            run(&[]),
+            err("the facet state is in the ranks' pieces, and the checkpoint lists none")
+        );
+    }
+
+    /// A part's kinematic state from pieces: each piece's owned DOFs placed; a DOF in two
+    /// pieces or in none, and values past the part's DOFs, are refused.
+    #[test]
+    fn kinematic_state_from_pieces_covers_every_dof_once() {
+        let piece = |start: u64, vals: &[f64]| {
+            let mut w = Writer::new();
+            w.u64(start);
+            for k in 0..6 {
+                let v: Vec<f64> = vals.iter().map(|x| x + 10.0 * k as f64).collect();
+                w.f64s(&v);
+            }
+            w.buf
+        };
+        let run = |bufs: &[Vec<u8>]| {
+            let mut readers: Vec<Reader> = bufs.iter().map(|b| Reader::new(b)).collect();
+            let mut s = State::zeros(5, 1e-6);
+            state_from_pieces(&mut readers, &mut s).map(|()| s)
+        };
+        let (a, b) = (piece(0, &[1.0, 2.0]), piece(2, &[3.0, 4.0, 5.0]));
+        let s = run(&[a.clone(), b.clone()]).unwrap();
+        assert_eq!(s.u, [1.0, 2.0, 3.0, 4.0, 5.0]);
+        assert_eq!(s.reaction, [51.0, 52.0, 53.0, 54.0, 55.0]);
+        let err = |m: &str| Err(CheckpointError::Mismatch(m.into()));
+        let got = |r: Result<State, CheckpointError>| r.map(|s| s.u);
+        assert_eq!(
+            got(run(std::slice::from_ref(&a))),
+            err("DOF 2 of a part is in no piece")
+        );
+        assert_eq!(
+            got(run(&[a.clone(), piece(1, &[3.0, 4.0, 5.0, 6.0])])),
+            err("DOF 1 of a part is in two pieces")
+        );
+        assert_eq!(
+            got(run(&[a, piece(2, &[3.0, 4.0, 5.0, 6.0])])),
+            err("the piece of rank 1 holds 4 values of the kinematic state from DOF 2; the part has 5 DOFs")
+        );
+    }
+
+    #[test]
+    fn piece_names_carry_their_step() {
+        let n = piece_name(120, 3, 8);
+        assert_eq!(n, "step-000000000120.rank-3-of-8.ldpmck");
+        assert_eq!(piece_step(&n), Some(120));
+        assert_eq!(
+            piece_step(".step-000000000120.rank-3-of-8.ldpmck.tmp"),
+            None
+        );
+        assert_eq!(piece_step("checkpoint.ldpmck"), None);
     }
 
     #[test]
@@ -501,7 +875,7 @@ mod tests {
             payload_of(v1),
             Err(CheckpointError::Version {
                 found: 1,
-                expected: 2
+                expected: VERSION
             })
         );
         assert_eq!(

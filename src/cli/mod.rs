@@ -295,6 +295,9 @@ pub fn execute(cmd: Cmd, reg: &Registry, exec: &Exec) -> Result<(), Failure> {
                 restart,
                 interrupt: Some(interrupt),
                 stop_after,
+                // The domains hold their own copies of the facets: the model's go once the
+                // outputs are open (1.3 GB of the 10^5-particle box).
+                release_model_facets: true,
                 ..Default::default()
             };
             let s = run_file(&scene, reg, &opts, exec);

@@ -940,7 +940,7 @@ impl Domain {
     /// a flat array (a checkpoint's layout; that of [`Domain::sigma`] while every chunk is
     /// stored)
     /// (3 per facet).
-    fn chunk_sigma_spans(&self) -> Vec<Range<usize>> {
+    pub(crate) fn chunk_sigma_spans(&self) -> Vec<Range<usize>> {
         self.chunk_spans(|_, a, b| 3 * a..3 * b)
     }
 
@@ -972,6 +972,27 @@ impl Domain {
             x.gather_chunks(&mut sigma, &self.chunk_sigma_spans());
         }
         (history, sigma)
+    }
+
+    /// A rank's part of a checkpoint's facet state ([`crate::checkpoint::save_domain`] with a
+    /// piece): the chunks its exchange says it owns (every chunk without an exchange), in
+    /// chunk order, and their material history and tractions (3 values per facet), chunk
+    /// after chunk. Not a collective: the owner of a chunk stores it and keeps it current.
+    pub fn owned_facet_state(&self) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
+        let x = self.exchange();
+        let (mut chunks, mut history, mut sigma) = (Vec::new(), Vec::new(), Vec::new());
+        for (c, p) in self.chunks().into_iter().enumerate() {
+            if x.is_some_and(|x| !x.owns(c)) {
+                continue;
+            }
+            let (Some(f), Some(h)) = (p.stored, p.stored_history) else {
+                panic!("chunk {c}: a rank stores the chunks it owns");
+            };
+            chunks.push(c);
+            history.extend_from_slice(&self.history[h]);
+            sigma.extend_from_slice(self.sigma[f].as_flattened());
+        }
+        (chunks, history, sigma)
     }
 
     /// The history and tractions of the whole domain in its order, those of the chunks not

@@ -93,8 +93,9 @@ pub struct RunOptions {
     pub on_output_error: Option<fn(&str)>,
     /// Drop the model's facet geometry ([`crate::model::Model::release_facets`]) once the
     /// outputs are open and the checkpoint hashes computed, when nothing else holds the
-    /// scene: the domains have their own copies. A distributed run's ranks, which keep only
-    /// their own chunks' facets, set it.
+    /// scene: the domains have their own copies. `ldpm run` sets it (a distributed run's
+    /// ranks, which keep only their own chunks' facets, as well); a run that prepares
+    /// several steppers from one scene (`ldpm compare`) keeps the model whole.
     pub release_model_facets: bool,
     /// Called once the time loop has ended, while the stepper and its state are still held
     /// (a distributed run reads its resident memory there).
@@ -600,6 +601,14 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
     // snapshots and checkpoints here; the recorder times its own stages.
     let mut times = profile::TimeBreakdown::default();
     let mut in_steps = 0.0;
+    // A distributed run's checkpoints are written in per-rank pieces: each rank writes the
+    // state of its own particles and chunks, and nothing is gathered to rank 0 for them.
+    let piece_checkpoints = opts.checkpoint_collective
+        && opts.pieces.is_some()
+        && stepper
+            .parts()
+            .iter()
+            .any(|p| p.domain.exchange().is_some());
     // What an owner-computes run gathers before a row: the DOFs the monitors read.
     let row_dofs = rec.tapped_dofs(stepper.parts().len());
     if resumed.is_none() {
@@ -625,19 +634,78 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         if let Some(s) = snaps {
             s.flush()?;
         }
+        // A distributed run's ranks each write the facet state of their own chunks to a
+        // piece ([`crate::checkpoint`], "Pieces"); rank 0 the rest, and the list of pieces.
+        let pieces = opts.pieces.as_ref().filter(|_| opts.checkpoint_collective);
+        let exchange = stepper.parts().iter().find_map(|p| p.domain.exchange());
+        if let (Some(pc), Some(x)) = (pieces, exchange) {
+            let main = Path::new(&summary.out_dir).join(restart::CHECKPOINT_FILE);
+            let mut piece = crate::checkpoint::Writer::new();
+            piece.u32(pc.rank as u32);
+            piece.u32(pc.ranks as u32);
+            piece.u64(step);
+            let times = snaps.as_ref().map_or(&[][..], |s| &s.times[..]);
+            let (mut w, piece) =
+                restart::payload(&hashes, step, stepper, health, rec, times, Some(piece))
+                    .map_err(|e| format!("checkpoint {}: {e}", main.display()))?;
+            let piece = piece.expect("a piece asked for is returned");
+            let dir = main.with_file_name(crate::checkpoint::PIECES_DIR);
+            let name = crate::checkpoint::piece_name(step, pc.rank, pc.ranks);
+            let written = std::fs::create_dir_all(&dir)
+                .map_err(|e| format!("{}: cannot create: {e}", dir.display()))
+                .and_then(|()| crate::output::write_atomic(&dir.join(&name), &piece.file_bytes()));
+            // Every rank learns every piece's checksum and whether it was written (a
+            // collective: the ranks agree on the outcome).
+            let sum = crate::checkpoint::fnv1a(&piece.buf);
+            let got = x.all_gather(&[f64::from_bits(sum), f64::from(u8::from(written.is_err()))]);
+            if let Err(e) = written {
+                return Err(format!("checkpoint: {e}"));
+            }
+            let failed: Vec<usize> = (0..pc.ranks).filter(|&r| got[2 * r + 1] != 0.0).collect();
+            if !failed.is_empty() {
+                return Err(format!(
+                    "checkpoint: rank(s) {failed:?} could not write their pieces in {}",
+                    dir.display()
+                ));
+            }
+            let Some(path) = &ck_path else {
+                return Ok(());
+            };
+            let listed: Vec<(String, u64)> = (0..pc.ranks)
+                .map(|r| {
+                    let name = crate::checkpoint::piece_name(step, r, pc.ranks);
+                    (
+                        format!("{}/{name}", crate::checkpoint::PIECES_DIR),
+                        got[2 * r].to_bits(),
+                    )
+                })
+                .collect();
+            restart::list_pieces(&mut w, &listed);
+            crate::checkpoint::write_file(path, &w)?;
+            restart::remove_old_pieces(&dir, step, &listed);
+            summary.checkpoint = path.display().to_string();
+            return Ok(());
+        }
         let Some(path) = &ck_path else {
             if opts.checkpoint_collective {
                 // The rank that writes needs this rank's facet state: join the gather.
-                restart::payload(&hashes, step, stepper, health, rec, &[])
+                restart::payload(&hashes, step, stepper, health, rec, &[], None)
                     .map_err(|e| format!("checkpoint: {e}"))?;
                 return Ok(());
             }
             return Err("no checkpoint: the run writes no files".into());
         };
         let times = snaps.as_ref().map_or(&[][..], |s| &s.times[..]);
-        let w = restart::payload(&hashes, step, stepper, health, rec, times)
+        let (mut w, _) = restart::payload(&hashes, step, stepper, health, rec, times, None)
             .map_err(|e| format!("checkpoint {}: {e}", path.display()))?;
+        restart::list_pieces(&mut w, &[]);
         crate::checkpoint::write_file(path, &w)?;
+        // The pieces of an earlier distributed checkpoint in this folder are stale now.
+        restart::remove_old_pieces(
+            &path.with_file_name(crate::checkpoint::PIECES_DIR),
+            step,
+            &[],
+        );
         summary.checkpoint = path.display().to_string();
         Ok(())
     };
@@ -686,7 +754,8 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         stopped = why;
         // An owner-computes distributed run holds the current state of its own particles
         // only: the whole state is gathered before a snapshot (to every rank: each writes
-        // its pieces) or a checkpoint (to rank 0, which writes it), the monitors' DOFs to
+        // its pieces) or a checkpoint without pieces (to rank 0, which writes it; one with
+        // pieces needs nothing: each rank writes its own DOFs), the monitors' DOFs to
         // rank 0 before a row (a collective: every rank decides alike, from the same global
         // totals; the other ranks' rows and checkpoint contents are not written).
         let snapshot_due = snaps
@@ -695,7 +764,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         let checkpoint_due = ck_every > 0 && (step.is_multiple_of(ck_every) || step == n_steps);
         if stopped.is_some() || snapshot_due {
             stepper.gather_state(Gather::Everywhere);
-        } else if checkpoint_due {
+        } else if checkpoint_due && !piece_checkpoints {
             stepper.gather_state(Gather::ToRoot);
         } else if scheduled(step) {
             stepper.gather_state(Gather::Rows(&row_dofs));

@@ -178,7 +178,9 @@ fn normalized(text: &str) -> String {
     String::from_utf8_lossy(&out).into_owned()
 }
 
-/// Everything a run carries at the end of macro step `step` (see [`crate::checkpoint`]).
+/// Everything a run carries at the end of macro step `step` (see [`crate::checkpoint`]) but the
+/// list of pieces ([`list_pieces`]). With `piece` (a distributed run's rank: its header
+/// written), the domains' facet state goes to it, which is returned beside the main payload.
 pub(crate) fn payload(
     hashes: &Hashes,
     step: u64,
@@ -186,7 +188,8 @@ pub(crate) fn payload(
     health: &Health,
     rec: &Recorder,
     snapshot_times: &[f64],
-) -> Result<Writer, CheckpointError> {
+    piece: Option<Writer>,
+) -> Result<(Writer, Option<Writer>), CheckpointError> {
     let mut w = Writer::new();
     w.u32(hashes.len() as u32);
     for (name, h) in hashes {
@@ -198,9 +201,36 @@ pub(crate) fn payload(
     rec.save(&mut w);
     w.f64s(snapshot_times);
     let mut inner = Writer::new();
+    inner.piece = piece.map(Box::new);
     stepper.save(&mut inner)?;
     w.block(&inner.buf);
-    Ok(w)
+    Ok((w, inner.piece.map(|p| *p)))
+}
+
+/// End a checkpoint's payload with the list of its pieces: file name (in the checkpoint's
+/// folder) and payload checksum of each, rank order (none for a checkpoint of one process).
+pub(crate) fn list_pieces(w: &mut Writer, pieces: &[(String, u64)]) {
+    w.u32(pieces.len() as u32);
+    for (name, sum) in pieces {
+        w.str(name);
+        w.u64(*sum);
+    }
+}
+
+/// Remove the pieces in `dir` ([`checkpoint::PIECES_DIR`]) of checkpoints of steps up to
+/// `step` that `keep` does not name: those of earlier checkpoints, once the main file of a
+/// later one is written. (Pieces of later steps may be another rank's next checkpoint.)
+pub(crate) fn remove_old_pieces(dir: &Path, step: u64, keep: &[(String, u64)]) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let old = checkpoint::piece_step(&name).is_some_and(|s| s <= step);
+        if old && !keep.iter().any(|(k, _)| k.ends_with(&name)) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
 }
 
 /// Read the checkpoint `path`, check it against the scene's `hashes`, and restore the
@@ -239,10 +269,53 @@ pub(crate) fn resume(
     let rows = rec.restore(&mut r)?;
     let snapshot_times = r.f64s("the snapshot times")?;
     let block = r.block("the integrator state")?;
+    let n = r.u32("the list of pieces")?;
+    let mut listed = Vec::with_capacity(n as usize);
+    for _ in 0..n {
+        let name = r.str("the list of pieces")?;
+        listed.push((name, r.u64("the list of pieces")?));
+    }
     r.finish("the checkpoint")?;
-    let mut inner = Reader::new(block);
+    // Every piece, checked against the list and its own header.
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let mut payloads = Vec::with_capacity(listed.len());
+    for (name, sum) in &listed {
+        let piece = |why: String| CheckpointError::Piece {
+            name: name.clone(),
+            why,
+        };
+        let p = checkpoint::read_file(&dir.join(name)).map_err(|e| piece(e.to_string()))?;
+        let found = checkpoint::fnv1a(&p);
+        if found != *sum {
+            return Err(piece(format!(
+                "its contents' checksum is {found:016x}, the checkpoint lists {sum:016x}: a piece of another checkpoint"
+            )));
+        }
+        payloads.push(p);
+    }
+    let mut pieces = Vec::with_capacity(payloads.len());
+    for (rank, (p, (name, _))) in payloads.iter().zip(&listed).enumerate() {
+        let mut pr = Reader::new(p);
+        let head = (
+            pr.u32("a piece's header")?,
+            pr.u32("a piece's header")?,
+            pr.u64("a piece's header")?,
+        );
+        if head != (rank as u32, n, step) {
+            return Err(CheckpointError::Piece {
+                name: name.clone(),
+                why: format!(
+                    "it is rank {} of {} at step {}, listed as rank {rank} of {n} at step {step}",
+                    head.0, head.1, head.2
+                ),
+            });
+        }
+        pieces.push(pr);
+    }
+    let mut inner = Reader::new(block).with_pieces(pieces);
     stepper.restore(&mut inner)?;
     inner.finish("the integrator state")?;
+    inner.finish_pieces()?;
     Ok(Resume {
         step,
         rows,
