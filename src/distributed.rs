@@ -440,7 +440,7 @@ fn distributed(
         );
         if t.gathers > 0 {
             eprintln!(
-                "distributed: rank 0 gathered state {} times (the monitors' DOFs before a row and the whole state before a checkpoint, to rank 0; the whole state before a snapshot or a stop, to every rank): {} bytes received in all",
+                "distributed: rank 0 gathered state {} times (the monitors' DOFs before a row, to rank 0; the whole state before a snapshot or a stop, to every rank; a checkpoint's state is written in per-rank pieces): {} bytes received in all",
                 t.gathers,
                 8 * t.gathered
             );

@@ -203,6 +203,9 @@ pub(crate) fn payload(
     let mut inner = Writer::new();
     inner.piece = piece.map(Box::new);
     stepper.save(&mut inner)?;
+    // Room for the block and the list of pieces ([`list_pieces`]): no copy of the block when
+    // the list is added.
+    w.buf.reserve(8 + inner.buf.len() + 4096);
     w.block(&inner.buf);
     Ok((w, inner.piece.map(|p| *p)))
 }
