@@ -6,8 +6,9 @@
 //! range), one `MPI_Alltoallv` before each force evaluation brings the u, θ of its ghosts
 //! from their owners, one after it the slot forces of other ranks' chunks on its particles,
 //! and every per-DOF sum is the tree's from every rank's pieces (an `MPI_Allgatherv` of a
-//! few values); the whole state is gathered (`MPI_Allgatherv` of the owned DOFs) only before
-//! a history row, a snapshot or a checkpoint. What follows describes the replicated path,
+//! few values); the state is gathered (`MPI_Allgatherv` of the owned DOFs) only before a
+//! history row (the monitors' DOFs, to rank 0) and a snapshot or a stop (all of it), and a
+//! checkpoint's pieces hold each rank's own. What follows describes the replicated path,
 //! which a plugin integrator that does not declare `Stepper::owner_computes` (and
 //! `LDPM_DIST_REPLICATED=1`) takes: every rank advances every particle.
 //!

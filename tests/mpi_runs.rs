@@ -9,9 +9,11 @@
 //!   squeezed between friction platens (CD). Central difference, Gravouil–Combescure and
 //!   Prakash–Hjelmstad run owner-computes (each rank advances its own particles and exchanges
 //!   its halo): rank 0 says so.
-//! * Checkpoints (`output.checkpoint_every`, `--stop-after`) of 2 and 3 ranks are the
-//!   single-process file byte for byte; a restart on 2 ranks, or on one process from a 3-rank
-//!   checkpoint, gives the straight run's history.csv (the prisms CD, GC and PH, Polymer GC).
+//! * Checkpoints (`output.checkpoint_every`, `--stop-after`) of 2 and 3 ranks are a main file
+//!   and one piece per rank; merged on one process (a restart stopped at once) they are the
+//!   single-process file byte for byte; a restart on 2 and 3 ranks, or on one process from a
+//!   3-rank checkpoint, gives the straight run's history.csv (the prisms CD, GC and PH, the
+//!   prism between friction platens, Polymer GC); a missing or foreign piece is refused.
 //! * A SIGTERM to one rank stops every rank at the same step boundary (status `interrupted`,
 //!   the history kept and ending at that step, a checkpoint written); a SIGKILL of one rank ends the job (mpirun's
 //!   message) and the history rows written so far are kept.
@@ -251,9 +253,12 @@ fn ranks(np: usize, args: &[&str], code: i32) -> Output {
     o
 }
 
-/// Copy a run's output folder (its files and its checkpoint's pieces) to `to`.
+/// Copy a run's output folder (its files and its checkpoint's pieces, if any) to `to`.
 fn copy_folder(from: &Path, to: &Path) {
     for sub in ["", "checkpoint.pieces"] {
+        if !from.join(sub).is_dir() {
+            continue;
+        }
         std::fs::create_dir_all(to.join(sub)).unwrap();
         for e in std::fs::read_dir(from.join(sub)).unwrap() {
             let e = e.unwrap();
@@ -317,17 +322,16 @@ fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
         v
     };
     let last_pieces = pieces(&two);
-    let names: Vec<&str> = last_pieces.iter().map(|(n, _)| n.as_str()).collect();
-    assert_eq!(
-        names,
-        [
-            format!("step-{n:012}.rank-0-of-2.ldpmck"),
-            format!("step-{n:012}.rank-1-of-2.ldpmck")
-        ],
-        "the pieces of the last checkpoint only"
-    );
-    // The facet state (history, tractions) is in the pieces: what the main file lacks, and
-    // the pieces hold besides only their headers and chunk lists (8 B per chunk).
+    assert_eq!(last_pieces.len(), 2, "{last_pieces:?}");
+    for (r, (name, _)) in last_pieces.iter().enumerate() {
+        assert!(
+            name.starts_with(&format!("step-{n:012}.rank-{r}-of-2.")) && name.ends_with(".ldpmck"),
+            "the pieces of the last checkpoint only: {last_pieces:?}"
+        );
+    }
+    // The facet state (history, tractions) and the particles' state are in the pieces: what
+    // the main file lacks, and the pieces hold besides only their headers and chunk lists
+    // (8 B per chunk).
     let in_pieces: u64 = last_pieces.iter().map(|(_, b)| b).sum();
     let (whole, main) = (ck(&straight).len() as u64, ck(&two).len() as u64);
     assert!(
@@ -404,6 +408,13 @@ fn cracking_prism_gravouil_combescure_checkpoints_and_restarts_on_n_ranks() {
 #[test]
 fn cracking_prism_prakash_hjelmstad_checkpoints_and_restarts_on_n_ranks() {
     checkpoints_and_restarts_are_the_single_process_ones("prism-crack-ph.ron");
+}
+
+/// Friction platens: the contacts' forces are in f_ext, current only on the rank that
+/// advances the contact's particle, so f_ext too goes to the pieces.
+#[test]
+fn prism_between_friction_platens_checkpoints_and_restarts_on_n_ranks() {
+    checkpoints_and_restarts_are_the_single_process_ones("prism-platens-cd.ron");
 }
 
 #[test]
@@ -693,11 +704,7 @@ fn snapshots_on_2_and_3_ranks_are_pieces_whose_union_is_the_single_process_snaps
     // (A copy, restarted on one process: the series lists the earlier snapshot's .pvtu, then
     // the single process's .vtu files, and the history is the straight run's.)
     let plain = dir.join("restarted-plain");
-    std::fs::create_dir_all(&plain).unwrap();
-    for e in std::fs::read_dir(&out).unwrap() {
-        let e = e.unwrap();
-        std::fs::copy(e.path(), plain.join(e.file_name())).unwrap();
-    }
+    copy_folder(&out, &plain);
     let pc = plain.join("checkpoint.ldpmck");
     let p = plain.to_str().unwrap();
     single(
@@ -863,7 +870,17 @@ fn a_missing_or_foreign_piece_is_refused_with_its_name() {
     let (a, b) = (dir.join("a"), dir.join("b"));
     stop("100", &a);
     stop("50", &b);
-    let name = |step: u64, r: usize| format!("step-{step:012}.rank-{r}-of-2.ldpmck");
+    // The piece of rank r at a step in a folder (its name ends with its checksum).
+    let name = |folder: &Path, step: u64, r: usize| {
+        let head = format!("step-{step:012}.rank-{r}-of-2.");
+        let found: Vec<String> = std::fs::read_dir(folder.join("checkpoint.pieces"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(&head))
+            .collect();
+        assert_eq!(found.len(), 1, "{head}: {found:?}");
+        found[0].clone()
+    };
     let restart = |folder: &Path, np: usize| {
         let out = folder.to_str().unwrap().to_string();
         let ck = folder.join("checkpoint.ldpmck");
@@ -885,13 +902,13 @@ fn a_missing_or_foreign_piece_is_refused_with_its_name() {
     // Missing.
     let missing = dir.join("missing");
     copy_folder(&a, &missing);
-    std::fs::remove_file(missing.join("checkpoint.pieces").join(name(100, 1))).unwrap();
+    let gone = name(&a, 100, 1);
+    std::fs::remove_file(missing.join("checkpoint.pieces").join(&gone)).unwrap();
     for np in [0, 2] {
         let (ck, stderr) = restart(&missing, np);
         let want = format!(
-            "status: Error — checkpoint {}: piece checkpoint.pieces/{}: cannot read: No such file or directory (os error 2)",
+            "status: Error — checkpoint {}: piece checkpoint.pieces/{gone}: cannot read: No such file or directory (os error 2)",
             ck.display(),
-            name(100, 1)
         );
         assert_eq!(stderr.matches(&want).count(), 1, "np {np}: {stderr}");
     }
@@ -899,25 +916,55 @@ fn a_missing_or_foreign_piece_is_refused_with_its_name() {
     let foreign = dir.join("foreign");
     copy_folder(&a, &foreign);
     std::fs::copy(
-        b.join("checkpoint.pieces").join(name(50, 1)),
-        foreign.join("checkpoint.pieces").join(name(100, 1)),
+        b.join("checkpoint.pieces").join(name(&b, 50, 1)),
+        foreign.join("checkpoint.pieces").join(&gone),
     )
     .unwrap();
     let (ck, stderr) = restart(&foreign, 0);
     let want = format!(
-        "status: Error — checkpoint {}: piece checkpoint.pieces/{}: its contents' checksum is ",
+        "status: Error — checkpoint {}: piece checkpoint.pieces/{gone}: its contents' checksum is ",
         ck.display(),
-        name(100, 1)
     );
     assert!(stderr.contains(&want), "{stderr}");
     assert!(
         stderr.contains(": a piece of another checkpoint"),
         "{stderr}"
     );
-    // A later checkpoint in the same folder removes the earlier pieces: run on from a's
-    // checkpoint (step 100) to step 150 on 2 ranks.
+    // A checkpoint written again at the same step (a restart stopped at once, on 3 ranks
+    // here: other pieces) keeps a usable checkpoint in the folder; a later checkpoint in the
+    // same folder removes the earlier pieces: run on from a's checkpoint (step 100) to step
+    // 150 on 2 ranks.
     let ck = a.join("checkpoint.ldpmck");
     let out = a.to_str().unwrap();
+    let ck = ck.to_str().unwrap();
+    ranks(
+        3,
+        &[
+            "run",
+            scene,
+            "--out",
+            out,
+            "--restart",
+            ck,
+            "--stop-after",
+            "100",
+        ],
+        128,
+    );
+    let listing = |folder: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(folder.join("checkpoint.pieces"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    let three = listing(&a);
+    assert_eq!(three.len(), 3, "{three:?}");
+    assert!(
+        three.iter().all(|n| n.starts_with("step-000000000100.")),
+        "{three:?}"
+    );
     ranks(
         2,
         &[
@@ -926,18 +973,13 @@ fn a_missing_or_foreign_piece_is_refused_with_its_name() {
             "--out",
             out,
             "--restart",
-            ck.to_str().unwrap(),
+            ck,
             "--stop-after",
             "150",
         ],
         128,
     );
-    let mut left: Vec<String> = std::fs::read_dir(a.join("checkpoint.pieces"))
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    left.sort();
-    assert_eq!(left, [name(150, 0), name(150, 1)]);
+    assert_eq!(listing(&a), [name(&a, 150, 0), name(&a, 150, 1)]);
 }
 
 /// `mpirun` of two programs (MPMD: `-np 1 A : -np 1 B`), one rank each, under a timeout: a

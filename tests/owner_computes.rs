@@ -193,7 +193,7 @@ impl ChunkExchange for OwnerRank {
 struct Trace {
     /// Per step, per part: the ledger and the kinetic energies, as bits.
     steps: Vec<Vec<[u64; 8]>>,
-    /// Per part: the whole state at the end (u, v, a, du, f_int, reaction), as bits.
+    /// Per part: the whole state at the end (u, v, a, du, f_int, f_ext, reaction), as bits.
     state: Vec<Vec<Vec<u64>>>,
     /// Per part: the volumetric strains ε_V of the tets the rank's facets read (all on one
     /// process): (tet, bits).
@@ -219,9 +219,9 @@ fn bits(l: &Ledger, k: &KineticEnergies) -> [u64; 8] {
     .map(f64::to_bits)
 }
 
-/// The six state arrays of a part.
-fn arrays(s: &ldpm_engine::integrator::State) -> [&Vec<f64>; 6] {
-    [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.reaction]
+/// The seven state arrays of a part.
+fn arrays(s: &ldpm_engine::integrator::State) -> [&Vec<f64>; 7] {
+    [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.f_ext, &s.reaction]
 }
 
 /// Advance `steps` macro steps (the stored energy with the forces every 7th step, as

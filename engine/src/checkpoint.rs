@@ -42,17 +42,19 @@
 //! checkpoint) is written either inline (tag [`INLINE`], then the two lists) or, in a
 //! distributed run, in the ranks' **pieces** (tag [`IN_PIECES`], then the lengths of the whole
 //! domain's history and facets, u64 each): each rank writes the state of the chunks it owns to
-//! its own file, `checkpoint.pieces/step-S.rank-R-of-N.ldpmck` beside the main file, and no
+//! its own file, `checkpoint.pieces/step-S.rank-R-of-N.SUM.ldpmck` beside the main file
+//! ([`piece_name`]: SUM the checksum of its payload), and no
 //! rank gathers the facet state of another. So, under owner-computes, is a part's kinematic
-//! state ([`save_state`]: tag [`IN_PIECES`], the number of DOFs (u64) and f_ext inline; u, v,
-//! a, du, f_int and the reactions of its owned DOFs in the pieces). A piece has the header
+//! state ([`save_state`]: tag [`IN_PIECES`] and the number of DOFs (u64) in the main file; u,
+//! v, a, du, f_int, f_ext and the reactions of its owned DOFs in the pieces). A piece has the header
 //! above; its payload is the rank (u32), the number of ranks (u32), the macro step (u64), then
 //! per record saved with tag [`IN_PIECES`], in the order of the main file: for a domain's
 //! facet state its chunks' count (u64), their indices (domain chunk order, u64 each), and
 //! their history and tractions values, chunk after chunk (two lists of f64); for a kinematic
-//! state its first owned DOF (u64) and the six lists. A restart on any number of ranks, or on one process, reads every piece
-//! the main file lists and refuses a piece that is missing, damaged, of another checkpoint, or
-//! that does not cover every chunk exactly once. A restarted run that stops at once
+//! state its first owned DOF (u64) and the seven lists. A restart on any number of ranks, or
+//! on one process, reads every piece the main file lists and refuses a piece that is missing,
+//! damaged or of another checkpoint, and pieces that do not cover every chunk and every DOF
+//! exactly once. A restarted run that stops at once
 //! (`--stop-after` its step) on one process writes the whole state into one file again.
 //!
 //! A file is written to a temporary name in the same folder and renamed, so a run killed while
@@ -70,8 +72,9 @@ pub const MAGIC: [u8; 8] = *b"LDPMCKPT";
 /// The format version this build writes and reads. Version 2 (2026-12-25): a domain's state
 /// arrays are in its particles' Morton order ([`Domain::local_particle`]), no longer in
 /// ascending model id, so a version 1 file would restore the right sizes onto the wrong
-/// particles and is refused. Version 3 (2026-12-25): a domain's facet state is tagged, inline
-/// or in the ranks' pieces, and the payload ends with the list of pieces (module docs).
+/// particles and is refused. Version 3 (2026-12-25): a domain's facet state and a part's
+/// kinematic state are tagged, inline or in the ranks' pieces, and the payload ends with the
+/// list of pieces (module docs).
 pub const VERSION: u32 = 3;
 /// Tag of a domain's facet state written in the main file.
 pub const INLINE: u8 = 0;
@@ -80,14 +83,22 @@ pub const IN_PIECES: u8 = 1;
 /// The folder of a distributed checkpoint's pieces, beside its main file.
 pub const PIECES_DIR: &str = "checkpoint.pieces";
 
-/// The file name of rank `rank`'s piece (of `ranks`) of the checkpoint of macro step `step`,
-/// in [`PIECES_DIR`].
-pub fn piece_name(step: u64, rank: usize, ranks: usize) -> String {
-    format!("step-{step:012}.rank-{rank}-of-{ranks}.ldpmck")
+/// The file name of rank `rank`'s piece (of `ranks`) of the checkpoint of macro step `step`
+/// whose payload has the checksum `sum` ([`fnv1a`]), in [`PIECES_DIR`]. The checksum in the
+/// name keeps a new piece from replacing one a written main file lists (a checkpoint written
+/// again at the same step, after rebalancing, holds other chunks).
+pub fn piece_name(step: u64, rank: usize, ranks: usize, sum: u64) -> String {
+    format!("step-{step:012}.rank-{rank}-of-{ranks}.{sum:016x}.ldpmck")
 }
 
-/// The macro step of a piece's file name ([`piece_name`]); `None` for another name.
+/// The macro step of a piece's file name ([`piece_name`]), or of the temporary file of one
+/// that a killed run left ([`crate::output::write_atomic`]: `.NAME.tmp`); `None` for another
+/// name.
 pub fn piece_step(name: &str) -> Option<u64> {
+    let name = match name.strip_prefix('.') {
+        Some(tmp) => tmp.strip_suffix(".tmp")?,
+        None => name,
+    };
     let rest = name.strip_prefix("step-")?;
     let (step, rest) = rest.split_once(".rank-")?;
     rest.ends_with(".ldpmck").then_some(())?;
@@ -204,7 +215,8 @@ pub struct Writer {
     /// The payload so far.
     pub buf: Vec<u8>,
     /// A rank's piece of a distributed checkpoint, when it writes one: [`save_domain`] then
-    /// writes the facet state of the rank's chunks here (module docs, "Pieces").
+    /// writes the facet state of the rank's chunks here, and [`save_state`] (owner-computes)
+    /// the kinematic state of its owned DOFs (module docs, "Pieces").
     pub piece: Option<Box<Writer>>,
 }
 
@@ -425,18 +437,18 @@ pub fn payload_of(mut bytes: Vec<u8>) -> Result<Vec<u8>, CheckpointError> {
 
 /// Save the kinematic state of a part: u, v, a, du, f_int, f_ext, reactions, the ledger and
 /// the step. With `owned` (a distributed owner-computes run writing pieces: the DOFs this rank
-/// owns, [`crate::dist::Advance::owned_dofs`]), u, v, a, du, f_int and the reactions go to the
-/// rank's piece, its owned DOFs only (the first DOF, then the six lists; no rank gathers
-/// another's), and the main file says how many DOFs there are.
+/// owns, [`crate::dist::Advance::owned_dofs`]), u, v, a, du, f_int, f_ext and the reactions go
+/// to the rank's piece, its owned DOFs only (the first DOF, then the seven lists; no rank
+/// gathers another's: f_ext too is current only where a rank advances, at the DOFs of friction
+/// contacts), and the main file says how many DOFs there are.
 pub fn save_state(w: &mut Writer, s: &State, owned: Option<std::ops::Range<usize>>) {
     match (owned, w.piece.is_some()) {
         (Some(dofs), true) => {
             w.u8(IN_PIECES);
             w.u64(s.u.len() as u64);
-            w.f64s(&s.f_ext);
             let piece = w.piece.as_mut().expect("checked");
             piece.u64(dofs.start as u64);
-            for v in [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.reaction] {
+            for v in [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.f_ext, &s.reaction] {
                 piece.f64s(&v[dofs.clone()]);
             }
         }
@@ -481,7 +493,6 @@ pub fn restore_state(r: &mut Reader<'_>, s: &mut State) -> Result<(), Checkpoint
                     s.u.len()
                 )));
             }
-            r.f64s_into("external forces", &mut s.f_ext)?;
             state_from_pieces(&mut r.pieces, s)?;
         }
         tag => {
@@ -643,8 +654,8 @@ fn from_pieces(
     }
 }
 
-/// One part's u, v, a, du, f_int and reactions from every piece (each its first DOF and the
-/// six lists of its owned DOFs): every DOF from exactly one piece.
+/// One part's u, v, a, du, f_int, f_ext and reactions from every piece (each its first DOF and
+/// the seven lists of its owned DOFs): every DOF from exactly one piece.
 fn state_from_pieces(pieces: &mut [Reader<'_>], s: &mut State) -> Result<(), CheckpointError> {
     let bad = |m: String| Err(CheckpointError::Mismatch(m));
     let n = s.u.len();
@@ -657,6 +668,7 @@ fn state_from_pieces(pieces: &mut [Reader<'_>], s: &mut State) -> Result<(), Che
             &mut s.a,
             &mut s.du,
             &mut s.f_int,
+            &mut s.f_ext,
             &mut s.reaction,
         ];
         let mut len = None;
@@ -790,7 +802,7 @@ mod tests {
         let piece = |start: u64, vals: &[f64]| {
             let mut w = Writer::new();
             w.u64(start);
-            for k in 0..6 {
+            for k in 0..7 {
                 let v: Vec<f64> = vals.iter().map(|x| x + 10.0 * k as f64).collect();
                 w.f64s(&v);
             }
@@ -804,7 +816,8 @@ mod tests {
         let (a, b) = (piece(0, &[1.0, 2.0]), piece(2, &[3.0, 4.0, 5.0]));
         let s = run(&[a.clone(), b.clone()]).unwrap();
         assert_eq!(s.u, [1.0, 2.0, 3.0, 4.0, 5.0]);
-        assert_eq!(s.reaction, [51.0, 52.0, 53.0, 54.0, 55.0]);
+        assert_eq!(s.f_ext, [51.0, 52.0, 53.0, 54.0, 55.0]);
+        assert_eq!(s.reaction, [61.0, 62.0, 63.0, 64.0, 65.0]);
         let err = |m: &str| Err(CheckpointError::Mismatch(m.into()));
         let got = |r: Result<State, CheckpointError>| r.map(|s| s.u);
         assert_eq!(
@@ -823,13 +836,11 @@ mod tests {
 
     #[test]
     fn piece_names_carry_their_step() {
-        let n = piece_name(120, 3, 8);
-        assert_eq!(n, "step-000000000120.rank-3-of-8.ldpmck");
+        let n = piece_name(120, 3, 8, 0xab);
+        assert_eq!(n, "step-000000000120.rank-3-of-8.00000000000000ab.ldpmck");
         assert_eq!(piece_step(&n), Some(120));
-        assert_eq!(
-            piece_step(".step-000000000120.rank-3-of-8.ldpmck.tmp"),
-            None
-        );
+        assert_eq!(piece_step(&format!(".{n}.tmp")), Some(120));
+        assert_eq!(piece_step(&format!(".{n}")), None);
         assert_eq!(piece_step("checkpoint.ldpmck"), None);
     }
 

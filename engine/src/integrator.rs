@@ -223,7 +223,8 @@ pub enum Gather<'a> {
     /// The whole state, to every rank: before a snapshot (every rank writes its pieces) or a
     /// stop's message.
     Everywhere,
-    /// The whole state, to rank 0 alone: before a checkpoint (rank 0 writes it).
+    /// The whole state, to rank 0 alone: before a checkpoint without pieces (rank 0 writes
+    /// it; a distributed run's checkpoints have pieces and need no gather).
     ToRoot,
     /// Per part, the DOFs a history row reads (ascending; u, v and the reactions there), to
     /// rank 0 alone (it writes the row).

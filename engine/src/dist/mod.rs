@@ -78,7 +78,8 @@ pub trait ChunkExchange: Send + Sync {
     /// chunk c's values are `data[spans[c]]` (spans ascending and disjoint, one per chunk,
     /// e.g. [`Domain::chunk_history_spans`]), current only on the chunk's owner. A collective
     /// (every rank calls it at the same point with the same spans), used when a checkpoint
-    /// is written: afterwards `data` holds every chunk's values on the rank that writes it
+    /// without pieces is written (and for each tet's ε_V of every checkpoint,
+    /// [`Domain::volumetric_strain_state`]): afterwards `data` holds every chunk's values on the rank that writes it
     /// (rank 0), the single-process array; another rank's `data` may keep stale values of
     /// the chunks it does not own. The default does nothing (a process that owns every
     /// chunk).
@@ -166,9 +167,10 @@ pub trait ChunkExchange: Send + Sync {
             .collect()
     }
 
-    /// Owner-computes, a collective: every rank's `mine`, concatenated in rank order (the
+    /// A collective: every rank's `mine`, concatenated in rank order (owner-computes: the
     /// tree pieces of [`ChunkExchange::reduce`], the friction contacts' work terms,
-    /// [`crate::explicit`]).
+    /// [`crate::explicit`]; every distributed run: the checksums of a checkpoint's pieces,
+    /// [`crate::checkpoint`]). The default (a transport of neither) is unreachable.
     fn all_gather(&self, mine: &[f64]) -> Vec<f64> {
         let _ = mine;
         unreachable!("all-gather of a transport without owner-computes");
@@ -206,7 +208,7 @@ pub trait ChunkExchange: Send + Sync {
 
     /// Owner-computes, a collective: complete each of `arrays` (per-DOF arrays of the domain)
     /// with every rank's values of its owned DOFs ([`Advance::owned_dofs`]), so every rank
-    /// holds the single-process arrays (before a snapshot or a checkpoint); with `only`
+    /// holds the single-process arrays (before a snapshot or a stop's message); with `only`
     /// (ascending DOFs, the same on every rank), at those DOFs only (before a history row:
     /// the DOFs its monitors read); with `to_root`, to rank 0 alone (the others' arrays
     /// stay as they are).

@@ -534,6 +534,8 @@ impl Domain {
                 &mut s.a,
                 &mut s.du,
                 &mut s.f_int,
+                // Current only where a rank advances at the DOFs of friction contacts.
+                &mut s.f_ext,
                 &mut s.reaction,
             ],
             None,

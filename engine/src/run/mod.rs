@@ -77,13 +77,19 @@ pub struct RunOptions {
     /// hold); an interrupted run says `no checkpoint: REASON`. (A distributed run does write
     /// them: [`RunOptions::checkpoint_collective`].)
     pub no_checkpoint: Option<&'static str>,
-    /// A distributed run's rank that writes no files (`no_files`) but joins every checkpoint:
-    /// it builds the checkpoint's contents as the writing rank does (saving a domain gathers
-    /// its facet state from the chunks' owners, a collective every rank joins at the same
-    /// step: [`crate::dist::ChunkExchange::gather_chunks`]) and drops them.
+    /// A distributed run's rank joins every checkpoint: with [`RunOptions::pieces`] it writes
+    /// its own piece of it (the facet state of the chunks it owns, the state of the particles
+    /// it owns: [`crate::checkpoint`], "Pieces"), and the ranks agree in one all-gather that
+    /// every piece is written; rank 0 (the rank with files) then writes the main file.
+    /// Without `pieces`, a rank that writes no files (`no_files`) builds the checkpoint's
+    /// contents as the writing rank does (saving a domain gathers its facet state from the
+    /// chunks' owners, a collective every rank joins at the same step:
+    /// [`crate::dist::ChunkExchange::gather_chunks`]) and drops them.
     pub checkpoint_collective: bool,
     /// A distributed run's share of the VTU snapshots ([`Pieces`]): this rank
-    /// writes its pieces (also when `no_files`), rank 0 the `.pvtu` files and the series.
+    /// writes its pieces (also when `no_files`), rank 0 the `.pvtu` files and the series. It
+    /// also writes its piece of every checkpoint ([`RunOptions::checkpoint_collective`]) into
+    /// the output folder, which every rank must therefore reach.
     pub pieces: Option<Arc<snapshots::Pieces>>,
     /// Called with the message when an output of this process fails (a file not written:
     /// history, snapshot, checkpoint, the output folder), before the run goes on to end. A
@@ -631,11 +637,12 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         // The checkpoint lists the snapshots written: every one handed to the writer must
         // be on disk first (on every rank of a distributed run: its pieces, before it joins
         // the gather that the writing rank waits for).
-        if let Some(s) = snaps {
-            s.flush()?;
-        }
-        // A distributed run's ranks each write the facet state of their own chunks to a
-        // piece ([`crate::checkpoint`], "Pieces"); rank 0 the rest, and the list of pieces.
+        let flushed = snaps.as_ref().map_or(Ok(()), |s| s.flush());
+        // A distributed run's ranks each write the facet state of their own chunks (and,
+        // owner-computes, the state of their own particles) to a piece ([`crate::checkpoint`],
+        // "Pieces"); rank 0 the rest, and the list of pieces. A rank that fails (its snapshot
+        // pieces, its checkpoint piece) still joins every collective, and every rank then
+        // fails alike.
         let pieces = opts.pieces.as_ref().filter(|_| opts.checkpoint_collective);
         let exchange = stepper.parts().iter().find_map(|p| p.domain.exchange());
         if let (Some(pc), Some(x)) = (pieces, exchange) {
@@ -650,18 +657,26 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
                     .map_err(|e| format!("checkpoint {}: {e}", main.display()))?;
             let piece = piece.expect("a piece asked for is returned");
             let dir = main.with_file_name(crate::checkpoint::PIECES_DIR);
-            let name = crate::checkpoint::piece_name(step, pc.rank, pc.ranks);
-            let written = std::fs::create_dir_all(&dir)
-                .map_err(|e| format!("{}: cannot create: {e}", dir.display()))
+            let sum = crate::checkpoint::fnv1a(&piece.buf);
+            let name = crate::checkpoint::piece_name(step, pc.rank, pc.ranks, sum);
+            let written = flushed
+                .and_then(|()| {
+                    std::fs::create_dir_all(&dir)
+                        .map_err(|e| format!("{}: cannot create: {e}", dir.display()))
+                })
                 .and_then(|()| crate::output::write_atomic(&dir.join(&name), &piece.file_bytes()));
             // Every rank learns every piece's checksum and whether it was written (a
-            // collective: the ranks agree on the outcome).
-            let sum = crate::checkpoint::fnv1a(&piece.buf);
-            let got = x.all_gather(&[f64::from_bits(sum), f64::from(u8::from(written.is_err()))]);
+            // collective: the ranks agree on the outcome). The checksum's 64 bits ride as
+            // two exact integers (each below 2^32), not as the bits of an f64.
+            let got = x.all_gather(&[
+                (sum >> 32) as f64,
+                (sum & 0xffff_ffff) as f64,
+                f64::from(u8::from(written.is_err())),
+            ]);
             if let Err(e) = written {
                 return Err(format!("checkpoint: {e}"));
             }
-            let failed: Vec<usize> = (0..pc.ranks).filter(|&r| got[2 * r + 1] != 0.0).collect();
+            let failed: Vec<usize> = (0..pc.ranks).filter(|&r| got[3 * r + 2] != 0.0).collect();
             if !failed.is_empty() {
                 return Err(format!(
                     "checkpoint: rank(s) {failed:?} could not write their pieces in {}",
@@ -673,11 +688,9 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             };
             let listed: Vec<(String, u64)> = (0..pc.ranks)
                 .map(|r| {
-                    let name = crate::checkpoint::piece_name(step, r, pc.ranks);
-                    (
-                        format!("{}/{name}", crate::checkpoint::PIECES_DIR),
-                        got[2 * r].to_bits(),
-                    )
+                    let sum = ((got[3 * r] as u64) << 32) | got[3 * r + 1] as u64;
+                    let name = crate::checkpoint::piece_name(step, r, pc.ranks, sum);
+                    (format!("{}/{name}", crate::checkpoint::PIECES_DIR), sum)
                 })
                 .collect();
             restart::list_pieces(&mut w, &listed);
@@ -686,6 +699,7 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
             summary.checkpoint = path.display().to_string();
             return Ok(());
         }
+        flushed?;
         let Some(path) = &ck_path else {
             if opts.checkpoint_collective {
                 // The rank that writes needs this rank's facet state: join the gather.
