@@ -253,6 +253,20 @@ fn ranks(np: usize, args: &[&str], code: i32) -> Output {
     o
 }
 
+/// The files in a run folder's `checkpoint.pieces/`, sorted by name, with their sizes [B].
+fn piece_files(folder: &Path) -> Vec<(String, u64)> {
+    let mut v: Vec<(String, u64)> = std::fs::read_dir(folder.join("checkpoint.pieces"))
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            let n = e.file_name().to_string_lossy().into_owned();
+            (n, e.metadata().unwrap().len())
+        })
+        .collect();
+    v.sort();
+    v
+}
+
 /// Copy a run's output folder (its files and its checkpoint's pieces, if any) to `to`.
 fn copy_folder(from: &Path, to: &Path) {
     for sub in ["", "checkpoint.pieces"] {
@@ -309,19 +323,7 @@ fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
     assert!(n > 20, "{reference}");
     let two = dir.join("every2");
     run(2, &every, &two, &[], 0);
-    let pieces = |out: &Path| {
-        let mut v: Vec<(String, u64)> = std::fs::read_dir(out.join("checkpoint.pieces"))
-            .unwrap()
-            .map(|e| {
-                let e = e.unwrap();
-                let n = e.file_name().to_string_lossy().into_owned();
-                (n, e.metadata().unwrap().len())
-            })
-            .collect();
-        v.sort();
-        v
-    };
-    let last_pieces = pieces(&two);
+    let last_pieces = piece_files(&two);
     assert_eq!(last_pieces.len(), 2, "{last_pieces:?}");
     for (r, (name, _)) in last_pieces.iter().enumerate() {
         assert!(
@@ -362,7 +364,7 @@ fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
             stderr.contains("checkpoint written to"),
             "np {np}: {stderr}"
         );
-        assert_eq!(pieces(&out).len(), np, "np {np}: one piece per rank");
+        assert_eq!(piece_files(&out).len(), np, "np {np}: one piece per rank");
         // One process restarted from it and stopped at once writes the whole state in one
         // file: the single-process checkpoint.
         let merged = dir.join(format!("merged{np}"));
@@ -873,9 +875,9 @@ fn a_missing_or_foreign_piece_is_refused_with_its_name() {
     // The piece of rank r at a step in a folder (its name ends with its checksum).
     let name = |folder: &Path, step: u64, r: usize| {
         let head = format!("step-{step:012}.rank-{r}-of-2.");
-        let found: Vec<String> = std::fs::read_dir(folder.join("checkpoint.pieces"))
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        let found: Vec<String> = piece_files(folder)
+            .into_iter()
+            .map(|(n, _)| n)
             .filter(|n| n.starts_with(&head))
             .collect();
         assert_eq!(found.len(), 1, "{head}: {found:?}");
@@ -935,11 +937,9 @@ fn a_missing_or_foreign_piece_is_refused_with_its_name() {
     // same folder removes the earlier pieces: run on from a's checkpoint (step 100) to step
     // 150 on 2 ranks.
     let ck = a.join("checkpoint.ldpmck");
-    let out = a.to_str().unwrap();
-    let ck = ck.to_str().unwrap();
-    ranks(
-        3,
-        &[
+    let (out, ck) = (a.to_str().unwrap(), ck.to_str().unwrap());
+    let run_on = |np: usize, stop: &str| {
+        let args = [
             "run",
             scene,
             "--out",
@@ -947,38 +947,21 @@ fn a_missing_or_foreign_piece_is_refused_with_its_name() {
             "--restart",
             ck,
             "--stop-after",
-            "100",
-        ],
-        128,
-    );
-    let listing = |folder: &Path| {
-        let mut v: Vec<String> = std::fs::read_dir(folder.join("checkpoint.pieces"))
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
+            stop,
+        ];
+        ranks(np, &args, 128);
     };
+    let listing = |folder: &Path| -> Vec<String> {
+        piece_files(folder).into_iter().map(|(n, _)| n).collect()
+    };
+    run_on(3, "100");
     let three = listing(&a);
     assert_eq!(three.len(), 3, "{three:?}");
     assert!(
         three.iter().all(|n| n.starts_with("step-000000000100.")),
         "{three:?}"
     );
-    ranks(
-        2,
-        &[
-            "run",
-            scene,
-            "--out",
-            out,
-            "--restart",
-            ck,
-            "--stop-after",
-            "150",
-        ],
-        128,
-    );
+    run_on(2, "150");
     assert_eq!(listing(&a), [name(&a, 150, 0), name(&a, 150, 1)]);
 }
 

@@ -221,7 +221,7 @@ fn bits(l: &Ledger, k: &KineticEnergies) -> [u64; 8] {
 
 /// The seven state arrays of a part.
 fn arrays(s: &ldpm_engine::integrator::State) -> [&Vec<f64>; 7] {
-    [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.f_ext, &s.reaction]
+    s.per_dof()
 }
 
 /// Advance `steps` macro steps (the stored energy with the forces every 7th step, as

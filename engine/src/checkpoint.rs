@@ -260,11 +260,17 @@ impl Writer {
     }
     /// The whole file: header (magic, version, length, checksum) and payload.
     pub fn file_bytes(&self) -> Vec<u8> {
+        self.file_bytes_with_checksum(fnv1a(&self.buf))
+    }
+    /// [`Writer::file_bytes`] with the payload's checksum `sum` ([`fnv1a`] of `buf`) already
+    /// computed.
+    pub fn file_bytes_with_checksum(&self, sum: u64) -> Vec<u8> {
+        debug_assert_eq!(sum, fnv1a(&self.buf), "the payload's checksum");
         let mut out = Vec::with_capacity(HEADER_BYTES + self.buf.len());
         out.extend_from_slice(&MAGIC);
         out.extend_from_slice(&VERSION.to_le_bytes());
         out.extend_from_slice(&(self.buf.len() as u64).to_le_bytes());
-        out.extend_from_slice(&fnv1a(&self.buf).to_le_bytes());
+        out.extend_from_slice(&sum.to_le_bytes());
         out.extend_from_slice(&self.buf);
         out
     }
@@ -448,13 +454,13 @@ pub fn save_state(w: &mut Writer, s: &State, owned: Option<std::ops::Range<usize
             w.u64(s.u.len() as u64);
             let piece = w.piece.as_mut().expect("checked");
             piece.u64(dofs.start as u64);
-            for v in [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.f_ext, &s.reaction] {
+            for v in s.per_dof() {
                 piece.f64s(&v[dofs.clone()]);
             }
         }
         _ => {
             w.u8(INLINE);
-            for v in [&s.u, &s.v, &s.a, &s.du, &s.f_int, &s.f_ext, &s.reaction] {
+            for v in s.per_dof() {
                 w.f64s(v);
             }
         }
@@ -477,13 +483,9 @@ pub fn save_state(w: &mut Writer, s: &State, owned: Option<std::ops::Range<usize
 pub fn restore_state(r: &mut Reader<'_>, s: &mut State) -> Result<(), CheckpointError> {
     match r.u8("the kinematic state")? {
         INLINE => {
-            r.f64s_into("displacements", &mut s.u)?;
-            r.f64s_into("velocities", &mut s.v)?;
-            r.f64s_into("accelerations", &mut s.a)?;
-            r.f64s_into("displacement increments", &mut s.du)?;
-            r.f64s_into("internal forces", &mut s.f_int)?;
-            r.f64s_into("external forces", &mut s.f_ext)?;
-            r.f64s_into("reactions", &mut s.reaction)?;
+            for (a, what) in s.per_dof_mut().into_iter().zip(State::PER_DOF_NAMES) {
+                r.f64s_into(what, a)?;
+            }
         }
         IN_PIECES => {
             let n = r.u64("the kinematic state")?;
@@ -662,17 +664,8 @@ fn state_from_pieces(pieces: &mut [Reader<'_>], s: &mut State) -> Result<(), Che
     let mut seen = vec![false; n];
     for (rank, p) in pieces.iter_mut().enumerate() {
         let start = p.u64("a piece's kinematic state")?;
-        let arrays = [
-            &mut s.u,
-            &mut s.v,
-            &mut s.a,
-            &mut s.du,
-            &mut s.f_int,
-            &mut s.f_ext,
-            &mut s.reaction,
-        ];
         let mut len = None;
-        for a in arrays {
+        for a in s.per_dof_mut() {
             let v = p.f64s("a piece's kinematic state")?;
             let end = usize::try_from(start)
                 .ok()

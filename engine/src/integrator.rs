@@ -53,6 +53,45 @@ pub struct State {
 }
 
 impl State {
+    /// What each of [`State::per_dof`] is, in its order (a checkpoint's words for them).
+    pub const PER_DOF_NAMES: [&'static str; 7] = [
+        "displacements",
+        "velocities",
+        "accelerations",
+        "displacement increments",
+        "internal forces",
+        "external forces",
+        "reactions",
+    ];
+
+    /// The per-DOF arrays of the state, in one fixed order: u, v, a, du, f_int, f_ext,
+    /// reaction ([`State::PER_DOF_NAMES`]). What a checkpoint holds and a whole-state gather
+    /// completes.
+    pub fn per_dof(&self) -> [&Vec<f64>; 7] {
+        [
+            &self.u,
+            &self.v,
+            &self.a,
+            &self.du,
+            &self.f_int,
+            &self.f_ext,
+            &self.reaction,
+        ]
+    }
+
+    /// [`State::per_dof`], mutable.
+    pub fn per_dof_mut(&mut self) -> [&mut Vec<f64>; 7] {
+        [
+            &mut self.u,
+            &mut self.v,
+            &mut self.a,
+            &mut self.du,
+            &mut self.f_int,
+            &mut self.f_ext,
+            &mut self.reaction,
+        ]
+    }
+
     /// A zero state for `n` DOFs advanced with step `dt`.
     pub fn zeros(n: usize, dt: f64) -> Self {
         State {

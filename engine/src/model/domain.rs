@@ -527,20 +527,9 @@ impl Domain {
             x.gather_owned(&mut [&mut s.u, &mut s.v, &mut s.reaction], only, to_root);
             return;
         }
-        x.gather_owned(
-            &mut [
-                &mut s.u,
-                &mut s.v,
-                &mut s.a,
-                &mut s.du,
-                &mut s.f_int,
-                // Current only where a rank advances at the DOFs of friction contacts.
-                &mut s.f_ext,
-                &mut s.reaction,
-            ],
-            None,
-            to_root,
-        );
+        // Every per-DOF array (f_ext too: current only where a rank advances, at the DOFs of
+        // friction contacts).
+        x.gather_owned(&mut s.per_dof_mut().map(Vec::as_mut_slice), None, to_root);
         if !to_root {
             self.update_volumetric_strains(&s.u, false);
         }

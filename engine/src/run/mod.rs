@@ -643,9 +643,16 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         // "Pieces"); rank 0 the rest, and the list of pieces. A rank that fails (its snapshot
         // pieces, its checkpoint piece) still joins every collective, and every rank then
         // fails alike.
-        let pieces = opts.pieces.as_ref().filter(|_| opts.checkpoint_collective);
-        let exchange = stepper.parts().iter().find_map(|p| p.domain.exchange());
-        if let (Some(pc), Some(x)) = (pieces, exchange) {
+        if piece_checkpoints {
+            let pc = opts
+                .pieces
+                .as_ref()
+                .expect("a run with piece checkpoints has pieces");
+            let x = stepper
+                .parts()
+                .iter()
+                .find_map(|p| p.domain.exchange())
+                .expect("a run with piece checkpoints has an exchange");
             let main = Path::new(&summary.out_dir).join(restart::CHECKPOINT_FILE);
             let mut piece = crate::checkpoint::Writer::new();
             piece.u32(pc.rank as u32);
@@ -664,7 +671,10 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
                     std::fs::create_dir_all(&dir)
                         .map_err(|e| format!("{}: cannot create: {e}", dir.display()))
                 })
-                .and_then(|()| crate::output::write_atomic(&dir.join(&name), &piece.file_bytes()));
+                .and_then(|()| {
+                    let bytes = piece.file_bytes_with_checksum(sum);
+                    crate::output::write_atomic(&dir.join(&name), &bytes)
+                });
             // Every rank learns every piece's checksum and whether it was written (a
             // collective: the ranks agree on the outcome). The checksum's 64 bits ride as
             // two exact integers (each below 2^32), not as the bits of an f64.
