@@ -142,8 +142,9 @@ pub fn run(args: &RunArgs, reg: &Registry, exec: &Exec) -> Option<Result<(), Fai
             code: 1,
         }),
         Ok((prep, signal)) => {
-            let ready = distribute(prep, args.rebalance_every, signal, &world, rank, size);
-            distributed(args, exec, &world, rank, ready)
+            let mut ready = distribute(prep, args.rebalance_every, signal, &world, rank, size);
+            restore(args, &mut ready, &world, rank, size)
+                .and_then(|()| distributed(args, exec, &world, rank, ready))
         }
     };
     Some(report(&world, rank, size, r, universe))
@@ -236,16 +237,54 @@ fn load(
     rank: usize,
 ) -> Result<(crate::Prepared, &'static AtomicI32), Failure> {
     let signal = run::signals::install().map_err(|e| Failure::new(e, 2))?;
-    let mut prep = crate::prepare(&args.scene, reg, exec)
+    let prep = crate::prepare(&args.scene, reg, exec)
         .map_err(|(status, m)| cannot_run(args, rank, status, m))?;
-    if let Some(path) = &args.restart {
-        // Read and check the checkpoint here, before the ranks agree that they are ready: a
-        // checkpoint one rank cannot use must not leave the others waiting in an exchange.
-        // (The run restores it again: the same state.)
-        run::load_checkpoint(&mut prep, path)
-            .map_err(|e| cannot_run(args, rank, Status::Error, e.to_string()))?;
-    }
     Ok((prep, signal))
+}
+
+/// A restart: each rank restores its share of the checkpoint into its partitioned domains —
+/// the pieces that hold the chunks it keeps and the DOFs it owns, each read once
+/// ([`run::restore_checkpoint`]) — and the ranks agree that every rank could before any
+/// steps (a collective: a checkpoint one rank cannot use must not leave the others waiting in
+/// an exchange). The run then reads only the rest of the main file ([`RunOptions::restored`]).
+fn restore(
+    args: &RunArgs,
+    ready: &mut Ready,
+    world: &SimpleCommunicator,
+    rank: usize,
+    size: usize,
+) -> Result<(), Failure> {
+    let Some(path) = &args.restart else {
+        return Ok(());
+    };
+    let got = run::restore_checkpoint(&mut ready.prep, path);
+    let mine = match &got {
+        Ok(r) => [0.0, r.pieces_read as f64, r.piece_bytes_read as f64],
+        Err(_) => [1.0, 0.0, 0.0],
+    };
+    let all = world_all_gather(world, &mine);
+    match got {
+        Err(e) => Err(cannot_run(args, rank, Status::Error, e)),
+        Ok(_) if (0..size).any(|r| all[3 * r] != 0.0) => Err(Failure {
+            error: None,
+            code: 1,
+        }),
+        Ok(r) => {
+            if rank == 0 {
+                let read: Vec<usize> = (0..size).map(|q| all[3 * q + 1] as usize).collect();
+                let mb: Vec<String> = (0..size)
+                    .map(|q| format!("{:.2}", all[3 * q + 2] / 1e6))
+                    .collect();
+                eprintln!(
+                    "distributed: restart from step {}: pieces read per rank {read:?} of the checkpoint's {} ({} MB)",
+                    r.step,
+                    r.pieces,
+                    mb.join(", ")
+                );
+            }
+            Ok(())
+        }
+    }
 }
 
 /// Partition the loaded scene (every rank alike) and set the exchanges: a collective (each
@@ -403,6 +442,7 @@ fn distributed(
         no_files: rank != 0,
         interrupt: Some(&AGREED),
         restart: args.restart.clone(),
+        restored: args.restart.is_some(),
         stop_after: args.stop_after,
         checkpoint_collective: true,
         pieces: Some(pieces),

@@ -252,13 +252,14 @@ fn a_corrupted_checkpoint_is_refused_before_any_output_is_touched() {
         format!("checkpoint {p}: not an ldpm checkpoint (bad magic bytes)"),
     );
     // Version 1 wrote the state in ascending model id (before the Morton numbering); version
-    // 2 had no facet-state tags and no list of pieces.
-    for old in [1u8, 2] {
+    // 2 had no facet-state tags and no list of pieces; version 3's pieces had no table of
+    // contents.
+    for old in [1u8, 2, 3] {
         let mut v = good.clone();
         v[8] = old;
         refuse(
             &v,
-            format!("checkpoint {p}: checkpoint format version {old}, this ldpm reads version 3"),
+            format!("checkpoint {p}: checkpoint format version {old}, this ldpm reads version 4"),
         );
     }
     // A missing file.

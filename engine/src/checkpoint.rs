@@ -1,7 +1,7 @@
 //! Checkpoints: the whole state of a run in one versioned binary file, from which
 //! `ldpm run SCENE --restart FILE` continues bit for bit as if the run had never stopped.
 //!
-//! # File format (version 3)
+//! # File format (version 4)
 //!
 //! Every number is little-endian; there is no padding.
 //!
@@ -48,20 +48,31 @@
 //! state ([`save_state`]: tag [`IN_PIECES`] and the number of DOFs (u64) in the main file; u,
 //! v, a, du, f_int, f_ext and the reactions of its owned DOFs in the pieces). A piece has the header
 //! above; its payload is the rank (u32), the number of ranks (u32), the macro step (u64), then
-//! per record saved with tag [`IN_PIECES`], in the order of the main file: for a domain's
-//! facet state its chunks' count (u64), their indices (domain chunk order, u64 each), and
-//! their history and tractions values, chunk after chunk (two lists of f64); for a kinematic
-//! state its first owned DOF (u64) and the seven lists. A restart on any number of ranks, or
-//! on one process, reads every piece the main file lists and refuses a piece that is missing,
-//! damaged or of another checkpoint, and pieces that do not cover every chunk and every DOF
-//! exactly once. A restarted run that stops at once
-//! (`--stop-after` its step) on one process writes the whole state into one file again.
+//! the values of each record saved with tag [`IN_PIECES`], in the order of the main file (for
+//! a domain's facet state its chunks' history and tractions values, chunk after chunk: two
+//! lists of f64; for a kinematic state the seven lists of its owned DOFs), then its **table of
+//! contents**: the number of records (u32), per record what it holds ([`Extent`]: tag u8 0,
+//! the count (u64) and indices (u64 each, domain chunk order) of its chunks; or tag u8 1, its
+//! first DOF and its number of DOFs, u64 each) and the offset of its values in the payload
+//! (u64), and last the table's length in bytes (u64).
+//!
+//! A restart opens every piece the main file lists by its header and table of contents alone
+//! ([`PieceSet::open`]: a few bytes per chunk, checked against the list's rank, ranks, step and
+//! checksum), checks that the pieces cover every chunk and every DOF exactly once, and reads
+//! the values of a piece only when one of its records holds a chunk the domain being restored
+//! stores or a DOF it needs — then all of the piece, once, checked against its checksum. So a
+//! rank of a distributed run, restored after its domains are partitioned, reads the pieces of
+//! its own share (on the rank count and partition the checkpoint was written with, its own
+//! piece alone), and one process reads them all. It refuses a piece that is missing, damaged
+//! or of another checkpoint. A restarted run that stops at once (`--stop-after` its step) on
+//! one process writes the whole state into one file again.
 //!
 //! A file is written to a temporary name in the same folder and renamed, so a run killed while
 //! writing leaves the previous checkpoint intact. The pieces are written before the main file
 //! (which names them by step) and the pieces of earlier steps removed after it, so that is
 //! true of a distributed checkpoint too. A file whose magic, version, length or checksum is
-//! wrong is refused ([`CheckpointError`]) before anything is restored.
+//! wrong is refused ([`CheckpointError`]) before the run takes a step or touches an output
+//! (the main file before anything is restored, a piece when it is read).
 
 use crate::integrator::{Ledger, State};
 use crate::model::Domain;
@@ -74,8 +85,9 @@ pub const MAGIC: [u8; 8] = *b"LDPMCKPT";
 /// ascending model id, so a version 1 file would restore the right sizes onto the wrong
 /// particles and is refused. Version 3 (2026-12-25): a domain's facet state and a part's
 /// kinematic state are tagged, inline or in the ranks' pieces, and the payload ends with the
-/// list of pieces (module docs).
-pub const VERSION: u32 = 3;
+/// list of pieces (module docs). Version 4 (2026-12-25): a piece ends with its table of
+/// contents, so a restart reads only the pieces that hold what a rank keeps.
+pub const VERSION: u32 = 4;
 /// Tag of a domain's facet state written in the main file.
 pub const INLINE: u8 = 0;
 /// Tag of a domain's facet state written in the ranks' pieces.
@@ -215,9 +227,9 @@ pub struct Writer {
     /// The payload so far.
     pub buf: Vec<u8>,
     /// A rank's piece of a distributed checkpoint, when it writes one: [`save_domain`] then
-    /// writes the facet state of the rank's chunks here, and [`save_state`] (owner-computes)
-    /// the kinematic state of its owned DOFs (module docs, "Pieces").
-    pub piece: Option<Box<Writer>>,
+    /// writes the facet state of the rank's chunks to a record of it, and [`save_state`]
+    /// (owner-computes) the kinematic state of its owned DOFs (module docs, "Pieces").
+    pub piece: Option<Box<PieceWriter>>,
 }
 
 impl Writer {
@@ -281,9 +293,9 @@ impl Writer {
 pub struct Reader<'a> {
     buf: &'a [u8],
     pos: usize,
-    /// The pieces of a distributed checkpoint, rank by rank, each after its header
-    /// ([`restore_domain`] reads a domain's facet state from them).
-    pieces: Vec<Reader<'a>>,
+    /// The pieces of a distributed checkpoint ([`restore_domain`] and [`restore_state`] read
+    /// the records of a state written in pieces from them).
+    pieces: Option<&'a PieceSet>,
 }
 
 impl<'a> Reader<'a> {
@@ -292,20 +304,17 @@ impl<'a> Reader<'a> {
         Reader {
             buf: payload,
             pos: 0,
-            pieces: Vec::new(),
+            pieces: None,
         }
     }
-    /// This reader with the pieces of its checkpoint (rank order, each after its header).
-    pub fn with_pieces(mut self, pieces: Vec<Reader<'a>>) -> Self {
-        self.pieces = pieces;
+    /// This reader with the pieces of its checkpoint.
+    pub fn with_pieces(mut self, pieces: &'a PieceSet) -> Self {
+        self.pieces = Some(pieces);
         self
     }
-    /// Fail unless every byte of every piece was read.
+    /// Fail unless every piece holds exactly the records restored.
     pub fn finish_pieces(&self) -> Result<(), CheckpointError> {
-        for p in &self.pieces {
-            p.finish("a piece of the checkpoint")?;
-        }
-        Ok(())
+        self.pieces.map_or(Ok(()), PieceSet::finish)
     }
     fn take(&mut self, n: usize, what: &'static str) -> Result<&'a [u8], CheckpointError> {
         if self.buf.len() - self.pos < n {
@@ -441,21 +450,386 @@ pub fn payload_of(mut bytes: Vec<u8>) -> Result<Vec<u8>, CheckpointError> {
     Ok(payload)
 }
 
+/// What one record of a piece holds (its entry in the piece's table of contents).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Extent {
+    /// A domain's facet state: these chunks (domain chunk order), their history then their
+    /// tractions (two lists of f64, chunk after chunk).
+    Chunks(Vec<u64>),
+    /// A part's kinematic state: the DOFs `start..start + len`, seven lists of `len` f64 (u,
+    /// v, a, du, f_int, f_ext, reactions).
+    Dofs {
+        /// The first DOF.
+        start: u64,
+        /// How many.
+        len: u64,
+    },
+}
+
+/// Tag of [`Extent::Chunks`] in a table of contents.
+const EXTENT_CHUNKS: u8 = 0;
+/// Tag of [`Extent::Dofs`] in a table of contents.
+const EXTENT_DOFS: u8 = 1;
+
+/// A rank's piece of a distributed checkpoint while it is written (module docs, "Pieces"):
+/// the header, then the values of each record, then the table of contents (each record's
+/// [`Extent`] and the offset of its values).
+#[derive(Clone, Debug)]
+pub struct PieceWriter {
+    /// The payload so far: the header, then the records' values.
+    values: Writer,
+    /// Per record: what it holds and the offset of its values in the payload.
+    toc: Vec<(Extent, u64)>,
+}
+
+impl PieceWriter {
+    /// The piece of rank `rank` of `ranks` at the end of macro step `step`.
+    pub fn new(rank: usize, ranks: usize, step: u64) -> Self {
+        let mut values = Writer::new();
+        values.u32(rank as u32);
+        values.u32(ranks as u32);
+        values.u64(step);
+        PieceWriter {
+            values,
+            toc: Vec::new(),
+        }
+    }
+    /// Start a record holding `extent`: its values go to the writer returned.
+    pub fn record(&mut self, extent: Extent) -> &mut Writer {
+        self.toc.push((extent, self.values.buf.len() as u64));
+        &mut self.values
+    }
+    /// The piece's payload: header, values, table of contents, and the table's length in
+    /// bytes (u64) last, so a reader finds the table from the end of the file.
+    pub fn finish(self) -> Writer {
+        let mut toc = Writer::new();
+        toc.u32(self.toc.len() as u32);
+        for (extent, at) in &self.toc {
+            match extent {
+                Extent::Chunks(chunks) => {
+                    toc.u8(EXTENT_CHUNKS);
+                    toc.u64(chunks.len() as u64);
+                    for &c in chunks {
+                        toc.u64(c);
+                    }
+                }
+                Extent::Dofs { start, len } => {
+                    toc.u8(EXTENT_DOFS);
+                    toc.u64(*start);
+                    toc.u64(*len);
+                }
+            }
+            toc.u64(*at);
+        }
+        let mut w = self.values;
+        w.buf.extend_from_slice(&toc.buf);
+        w.u64(toc.buf.len() as u64);
+        w
+    }
+}
+
+/// Bytes of a piece's header in its payload: rank (u32), ranks (u32), step (u64).
+const PIECE_HEAD_BYTES: u64 = 16;
+
+/// One piece as its table of contents describes it, before (or without) reading its values.
+#[derive(Clone, Debug)]
+struct PieceToc {
+    /// Its records: what each holds and where its values are in the payload (`start..end`).
+    records: Vec<(Extent, std::ops::Range<usize>)>,
+}
+
+/// The pieces a checkpoint lists, opened for a restart: every piece's table of contents is
+/// read (a few bytes per chunk) when the set is opened, and a piece's values only when a
+/// record of it holds what the domain or state being restored keeps ([`restore_domain`],
+/// [`restore_state`]), so a rank of a distributed run reads the pieces that hold its chunks
+/// and DOFs, each once, and one process reads them all.
+#[derive(Debug)]
+pub struct PieceSet {
+    /// The folder the names are relative to (the checkpoint's).
+    dir: std::path::PathBuf,
+    /// Per piece (rank order): its name, as the checkpoint lists it, and its checksum.
+    listed: Vec<(String, u64)>,
+    /// Per piece: its table of contents.
+    tocs: Vec<PieceToc>,
+    /// Per piece: its payload, once read.
+    loaded: Vec<std::cell::OnceCell<Vec<u8>>>,
+    /// The next record to restore (the records of every piece follow the main file's order).
+    next: std::cell::Cell<usize>,
+}
+
+impl PieceSet {
+    /// Open the pieces `listed` (name relative to `dir`, checksum) of the checkpoint of macro
+    /// step `step`: read each one's header and table of contents, and check them against its
+    /// place in the list (rank, number of ranks, step, checksum).
+    pub fn open(
+        dir: &Path,
+        listed: &[(String, u64)],
+        step: u64,
+    ) -> Result<PieceSet, CheckpointError> {
+        let mut tocs = Vec::with_capacity(listed.len());
+        for (rank, (name, sum)) in listed.iter().enumerate() {
+            let piece = |why: String| CheckpointError::Piece {
+                name: name.clone(),
+                why,
+            };
+            let toc = read_toc(&dir.join(name), (rank, listed.len(), step), *sum)
+                .map_err(|e| match e {
+                    CheckpointError::Piece { why, .. } => piece(why),
+                    e => piece(e.to_string()),
+                })?;
+            tocs.push(toc);
+        }
+        Ok(PieceSet {
+            dir: dir.to_path_buf(),
+            listed: listed.to_vec(),
+            loaded: (0..tocs.len()).map(|_| std::cell::OnceCell::new()).collect(),
+            tocs,
+            next: std::cell::Cell::new(0),
+        })
+    }
+
+    /// How many pieces, and how many of them were read so far with their payload bytes.
+    pub fn reads(&self) -> (usize, usize, u64) {
+        let read: Vec<u64> = self
+            .loaded
+            .iter()
+            .filter_map(|l| l.get().map(|p| p.len() as u64))
+            .collect();
+        (self.listed.len(), read.len(), read.iter().sum())
+    }
+
+    /// The record restored next: its index, and each piece's extent of it.
+    fn next_record(&self, what: &str) -> Result<(usize, Vec<&Extent>), CheckpointError> {
+        let k = self.next.get();
+        self.next.set(k + 1);
+        if self.listed.is_empty() {
+            return Err(CheckpointError::Mismatch(format!(
+                "the {what} is in the ranks' pieces, and the checkpoint lists none"
+            )));
+        }
+        let mut extents = Vec::with_capacity(self.tocs.len());
+        for (rank, t) in self.tocs.iter().enumerate() {
+            match t.records.get(k) {
+                Some((e, _)) => extents.push(e),
+                None => {
+                    return Err(self.piece_error(
+                        rank,
+                        format!("it holds {} records, the checkpoint more", t.records.len()),
+                    ))
+                }
+            }
+        }
+        Ok((k, extents))
+    }
+
+    /// A reader of the values of record `k` of piece `rank`, its payload read (once) and
+    /// checked against its checksum.
+    fn values(&self, rank: usize, k: usize) -> Result<Reader<'_>, CheckpointError> {
+        let cell = &self.loaded[rank];
+        let payload = match cell.get() {
+            Some(p) => p,
+            None => {
+                let (name, sum) = &self.listed[rank];
+                let p = read_file(&self.dir.join(name))
+                    .map_err(|e| self.piece_error(rank, e.to_string()))?;
+                let found = fnv1a(&p);
+                if found != *sum {
+                    return Err(self.piece_error(rank, other_checkpoint(found, *sum)));
+                }
+                // The table read first must be this payload's.
+                let toc = parse_toc(&p, p.len() as u64)?;
+                if toc.records != self.tocs[rank].records {
+                    return Err(self.piece_error(
+                        rank,
+                        "its table of contents changed while it was read".into(),
+                    ));
+                }
+                let _ = cell.set(p);
+                cell.get().expect("just set")
+            }
+        };
+        let at = self.tocs[rank].records[k].1.clone();
+        Ok(Reader::new(&payload[at]))
+    }
+
+    /// Fail unless every piece holds exactly the records restored.
+    fn finish(&self) -> Result<(), CheckpointError> {
+        let n = self.next.get();
+        for (rank, t) in self.tocs.iter().enumerate() {
+            if t.records.len() != n {
+                return Err(self.piece_error(
+                    rank,
+                    format!(
+                        "it holds {} records, the checkpoint {n}",
+                        t.records.len()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn piece_error(&self, rank: usize, why: String) -> CheckpointError {
+        CheckpointError::Piece {
+            name: self.listed[rank].0.clone(),
+            why,
+        }
+    }
+}
+
+/// Why a piece whose checksum is `found` is not the one a checkpoint lists with `listed`.
+fn other_checkpoint(found: u64, listed: u64) -> String {
+    format!(
+        "its contents' checksum is {found:016x}, the checkpoint lists {listed:016x}: a piece of another checkpoint"
+    )
+}
+
+/// Read a piece file's header and table of contents only, and check the header against the
+/// piece's place (rank, ranks, step) and its checksum against `sum`.
+fn read_toc(
+    path: &Path,
+    place: (usize, usize, u64),
+    sum: u64,
+) -> Result<PieceToc, CheckpointError> {
+    use std::io::{Read, Seek, SeekFrom};
+    let io = |e: std::io::Error| CheckpointError::Io(format!("cannot read: {e}"));
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let file_len = f.metadata().map_err(io)?.len();
+    let mut head = [0u8; HEADER_BYTES + PIECE_HEAD_BYTES as usize];
+    if file_len < head.len() as u64 {
+        // Too short for a header: the whole file's checks say why.
+        return Err(payload_of(std::fs::read(path).map_err(io)?)
+            .err()
+            .unwrap_or(CheckpointError::Short("a piece's header")));
+    }
+    f.read_exact(&mut head).map_err(io)?;
+    if head[..8] != MAGIC {
+        return Err(CheckpointError::Magic);
+    }
+    let word = |a: usize, b: usize| {
+        let mut x = [0u8; 8];
+        x[..b - a].copy_from_slice(&head[a..b]);
+        u64::from_le_bytes(x)
+    };
+    let version = word(8, 12) as u32;
+    if version != VERSION {
+        return Err(CheckpointError::Version {
+            found: version,
+            expected: VERSION,
+        });
+    }
+    let len = word(12, 20);
+    if len.saturating_add(HEADER_BYTES as u64) != file_len {
+        return Err(CheckpointError::Length {
+            found: file_len,
+            expected: len.saturating_add(HEADER_BYTES as u64),
+        });
+    }
+    let stored = word(20, 28);
+    if stored != sum {
+        return Err(CheckpointError::Piece {
+            name: String::new(),
+            why: other_checkpoint(stored, sum),
+        });
+    }
+    let h = HEADER_BYTES;
+    let found = (word(h, h + 4) as usize, word(h + 4, h + 8) as usize, word(h + 8, h + 16));
+    if found != place {
+        return Err(CheckpointError::Piece {
+            name: String::new(),
+            why: format!(
+                "it is rank {} of {} at step {}, listed as rank {} of {} at step {}",
+                found.0, found.1, found.2, place.0, place.1, place.2
+            ),
+        });
+    }
+    // The table's length is the payload's last 8 bytes, the table before it.
+    if len < PIECE_HEAD_BYTES + 8 {
+        return Err(CheckpointError::Short("a piece's table of contents"));
+    }
+    f.seek(SeekFrom::End(-8)).map_err(io)?;
+    let mut n = [0u8; 8];
+    f.read_exact(&mut n).map_err(io)?;
+    let toc_len = u64::from_le_bytes(n);
+    if toc_len > len - PIECE_HEAD_BYTES - 8 {
+        return Err(CheckpointError::Short("a piece's table of contents"));
+    }
+    let mut tail = vec![0u8; toc_len as usize + 8];
+    f.seek(SeekFrom::End(-(toc_len as i64) - 8)).map_err(io)?;
+    f.read_exact(&mut tail).map_err(io)?;
+    parse_toc_tail(&tail, len)
+}
+
+/// The table of contents of a piece's `payload` (of `len` bytes: the whole payload here).
+fn parse_toc(payload: &[u8], len: u64) -> Result<PieceToc, CheckpointError> {
+    let short = CheckpointError::Short("a piece's table of contents");
+    if (payload.len() as u64) < PIECE_HEAD_BYTES + 8 {
+        return Err(short);
+    }
+    let n = u64::from_le_bytes(payload[payload.len() - 8..].try_into().expect("8 bytes"));
+    let toc_len = usize::try_from(n)
+        .ok()
+        .filter(|&t| t as u64 <= len - PIECE_HEAD_BYTES - 8)
+        .ok_or(short)?;
+    parse_toc_tail(&payload[payload.len() - 8 - toc_len..], len)
+}
+
+/// The table of contents from the last bytes of a piece's payload of `len` bytes: the table
+/// and its length.
+fn parse_toc_tail(tail: &[u8], len: u64) -> Result<PieceToc, CheckpointError> {
+    let what = "a piece's table of contents";
+    let mut r = Reader::new(&tail[..tail.len() - 8]);
+    let n = r.u32(what)? as usize;
+    let values_end = len - tail.len() as u64;
+    let mut entries: Vec<(Extent, u64)> = Vec::with_capacity(n.min(1 << 16));
+    for _ in 0..n {
+        let extent = match r.u8(what)? {
+            EXTENT_CHUNKS => {
+                let k = r.u64(what)?;
+                if k > r.remaining() as u64 / 8 {
+                    return Err(CheckpointError::Short(what));
+                }
+                Extent::Chunks((0..k).map(|_| r.u64(what)).collect::<Result<_, _>>()?)
+            }
+            EXTENT_DOFS => Extent::Dofs {
+                start: r.u64(what)?,
+                len: r.u64(what)?,
+            },
+            _ => return Err(CheckpointError::Short(what)),
+        };
+        entries.push((extent, r.u64(what)?));
+    }
+    r.finish(what)?;
+    // Each record's values run to the next record's (the last to the table).
+    let mut records = Vec::with_capacity(entries.len());
+    for (k, (e, at)) in entries.iter().enumerate() {
+        let end = entries.get(k + 1).map_or(values_end, |n| n.1);
+        if *at < PIECE_HEAD_BYTES || end < *at || end > values_end {
+            return Err(CheckpointError::Short(what));
+        }
+        records.push((e.clone(), *at as usize..end as usize));
+    }
+    Ok(PieceToc { records })
+}
+
 /// Save the kinematic state of a part: u, v, a, du, f_int, f_ext, reactions, the ledger and
-/// the step. With `owned` (a distributed owner-computes run writing pieces: the DOFs this rank
-/// owns, [`crate::dist::Advance::owned_dofs`]), u, v, a, du, f_int, f_ext and the reactions go
-/// to the rank's piece, its owned DOFs only (the first DOF, then the seven lists; no rank
-/// gathers another's: f_ext too is current only where a rank advances, at the DOFs of friction
-/// contacts), and the main file says how many DOFs there are.
-pub fn save_state(w: &mut Writer, s: &State, owned: Option<std::ops::Range<usize>>) {
-    match (owned, w.piece.is_some()) {
+/// the step. With `advanced` (a distributed owner-computes run writing pieces: the DOFs this
+/// rank advances, [`crate::dist::Advance::advanced_dofs`]), u, v, a, du, f_int, f_ext and the
+/// reactions go to a record of the rank's piece ([`Extent::Dofs`]), those DOFs only (no rank
+/// gathers another's: f_ext too is current only where a rank advances, at the DOFs of
+/// friction contacts), and the main file says how many DOFs there are.
+pub fn save_state(w: &mut Writer, s: &State, advanced: Option<std::ops::Range<usize>>) {
+    match (advanced, w.piece.is_some()) {
         (Some(dofs), true) => {
             w.u8(IN_PIECES);
             w.u64(s.u.len() as u64);
             let piece = w.piece.as_mut().expect("checked");
-            piece.u64(dofs.start as u64);
+            let values = piece.record(Extent::Dofs {
+                start: dofs.start as u64,
+                len: dofs.len() as u64,
+            });
             for v in s.per_dof() {
-                piece.f64s(&v[dofs.clone()]);
+                values.f64s(&v[dofs.clone()]);
             }
         }
         _ => {
@@ -478,9 +852,15 @@ pub fn save_state(w: &mut Writer, s: &State, owned: Option<std::ops::Range<usize
     w.f64(s.dt);
 }
 
-/// Restore what [`save_state`] wrote into `s` (of the same size); a state in pieces is read
-/// from every piece of `r` ([`Reader::with_pieces`]), which must cover every DOF exactly once.
-pub fn restore_state(r: &mut Reader<'_>, s: &mut State) -> Result<(), CheckpointError> {
+/// Restore what [`save_state`] wrote into `s` (of the same size). A state in pieces
+/// ([`Reader::with_pieces`]) must cover every DOF exactly once; only the values of the DOFs
+/// `needed` are read (the pieces that hold none of them are not), the others are left as they
+/// are.
+pub fn restore_state(
+    r: &mut Reader<'_>,
+    s: &mut State,
+    needed: std::ops::Range<usize>,
+) -> Result<(), CheckpointError> {
     match r.u8("the kinematic state")? {
         INLINE => {
             for (a, what) in s.per_dof_mut().into_iter().zip(State::PER_DOF_NAMES) {
@@ -495,7 +875,7 @@ pub fn restore_state(r: &mut Reader<'_>, s: &mut State) -> Result<(), Checkpoint
                     s.u.len()
                 )));
             }
-            state_from_pieces(&mut r.pieces, s)?;
+            state_from_pieces(r.pieces, s, needed)?;
         }
         tag => {
             return Err(CheckpointError::Mismatch(format!(
@@ -529,8 +909,8 @@ pub fn restore_state(r: &mut Reader<'_>, s: &mut State) -> Result<(), Checkpoint
 /// the bytes are those of one process.
 ///
 /// With a piece to write ([`Writer::piece`], a distributed run's rank), the facet state goes
-/// there instead, the chunks this rank owns only ([`Domain::owned_facet_state`]): no rank
-/// gathers another's facets (module docs, "Pieces").
+/// to a record of it instead ([`Extent::Chunks`]), the chunks this rank owns only
+/// ([`Domain::owned_facet_state`]): no rank gathers another's facets (module docs, "Pieces").
 pub fn save_domain(w: &mut Writer, d: &Domain) {
     if d.exchange().is_none() {
         // A domain without an exchange stores every chunk: its arrays are the whole domain's.
@@ -547,12 +927,9 @@ pub fn save_domain(w: &mut Writer, d: &Domain) {
         w.u64(nf as u64);
         let piece = w.piece.as_mut().expect("checked");
         let (chunks, history, sigma) = d.owned_facet_state();
-        piece.u64(chunks.len() as u64);
-        for c in chunks {
-            piece.u64(c as u64);
-        }
-        piece.f64s(&history);
-        piece.f64s(&sigma);
+        let values = piece.record(Extent::Chunks(chunks.iter().map(|&c| c as u64).collect()));
+        values.f64s(&history);
+        values.f64s(&sigma);
     } else {
         let (history, sigma) = d.facet_state();
         w.u8(INLINE);
@@ -562,17 +939,20 @@ pub fn save_domain(w: &mut Writer, d: &Domain) {
     w.f64s(&d.volumetric_strain_state());
 }
 
-/// Restore what [`save_domain`] wrote into `d` (built from the same model and plan).
-/// A facet state in pieces is read from every piece of `r` ([`Reader::with_pieces`]).
+/// Restore what [`save_domain`] wrote into `d` (built from the same model and plan). A facet
+/// state in pieces ([`Reader::with_pieces`]) is read from the pieces that hold a chunk `d`
+/// stores ([`Domain::stored_chunks`]), straight into its stored arrays.
 pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), CheckpointError> {
-    // The whole domain's values (a rank that keeps only its chunks' facets keeps theirs).
     let (nh, nf) = d.facet_state_len();
-    let mut history = vec![0.0; nh];
-    let mut sigma = vec![0.0; 3 * nf];
     match r.u8("the facet state")? {
         INLINE => {
+            // The whole domain's values (a rank that keeps only its chunks' facets keeps
+            // theirs).
+            let mut history = vec![0.0; nh];
+            let mut sigma = vec![0.0; 3 * nf];
             r.f64s_into("facet history", &mut history)?;
             r.f64s_into("facet tractions", &mut sigma)?;
+            d.set_facet_state(&history, &sigma);
         }
         IN_PIECES => {
             let (h, f) = (r.u64("the facet state")?, r.u64("the facet state")?);
@@ -581,12 +961,20 @@ pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), Checkpoi
                     "facet state: {h} history values and {f} facets saved, {nh} and {nf} here"
                 )));
             }
+            let places = d.stored_places();
+            let (history_spans, sigma_spans) = (d.chunk_history_spans(), d.chunk_sigma_spans());
+            let (history, sigma) = (&mut d.history, d.sigma.as_flattened_mut());
             from_pieces(
-                &mut r.pieces,
-                &d.chunk_history_spans(),
-                &d.chunk_sigma_spans(),
-                &mut history,
-                &mut sigma,
+                r.pieces,
+                &history_spans,
+                &sigma_spans,
+                &mut |c, h, s| {
+                    if let Some((f, hs)) = &places[c] {
+                        history[hs.clone()].copy_from_slice(h);
+                        sigma[3 * f.start..3 * f.end].copy_from_slice(s);
+                    }
+                },
+                &|c| places[c].is_some(),
             )?;
         }
         tag => {
@@ -595,119 +983,177 @@ pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), Checkpoi
             )))
         }
     }
-    d.set_facet_state(&history, &sigma);
     r.f64s_into("tet volumetric strains", &mut d.eps_v)?;
     Ok(())
 }
 
-/// One domain's facet state from every piece, into the whole domain's `history` and `sigma`
-/// (chunk `c`'s values at `history_spans[c]` and `sigma_spans[c]`): every chunk must come from
-/// exactly one piece, and every value of a piece must belong to a chunk.
+/// One domain's facet state from the next record of the pieces: every chunk must be in
+/// exactly one piece's record. The record of each piece that holds a chunk `wanted` is read
+/// and must hold exactly its chunks' values (chunk `c` has `history_spans[c].len()` history
+/// values and `sigma_spans[c].len()` tractions); `put(c, history, tractions)` gets each of its
+/// chunks' values.
 fn from_pieces(
-    pieces: &mut [Reader<'_>],
+    pieces: Option<&PieceSet>,
     history_spans: &[std::ops::Range<usize>],
     sigma_spans: &[std::ops::Range<usize>],
-    history: &mut [f64],
-    sigma: &mut [f64],
+    put: &mut dyn FnMut(usize, &[f64], &[f64]),
+    wanted: &dyn Fn(usize) -> bool,
 ) -> Result<(), CheckpointError> {
     let bad = |m: String| Err(CheckpointError::Mismatch(m));
-    if pieces.is_empty() {
+    let Some(set) = pieces else {
         return bad(
             "the facet state is in the ranks' pieces, and the checkpoint lists none".into(),
         );
-    }
-    let mut seen = vec![false; history_spans.len()];
-    for (rank, p) in pieces.iter_mut().enumerate() {
-        let n = p.u64("a piece's chunks")?;
-        let chunks = (0..n)
-            .map(|_| p.u64("a piece's chunks"))
-            .collect::<Result<Vec<u64>, _>>()?;
-        let h = p.f64s("a piece's facet history")?;
-        let s = p.f64s("a piece's facet tractions")?;
-        let (mut at_h, mut at_s) = (0, 0);
-        for c in chunks {
-            let Some(k) = usize::try_from(c).ok().filter(|&k| k < seen.len()) else {
+    };
+    let (k, extents) = set.next_record("facet state")?;
+    let n = history_spans.len();
+    let mut seen = vec![false; n];
+    let mut chunks_of = Vec::with_capacity(extents.len());
+    for (rank, e) in extents.iter().enumerate() {
+        let Extent::Chunks(chunks) = e else {
+            return bad(format!(
+                "the piece of rank {rank} holds a kinematic state where the checkpoint has a facet state"
+            ));
+        };
+        let mut mine = Vec::with_capacity(chunks.len());
+        for &c in chunks {
+            let Some(c) = usize::try_from(c).ok().filter(|&c| c < n) else {
                 return bad(format!(
-                    "the piece of rank {rank} holds chunk {c}; the domain has {} chunks",
-                    seen.len()
+                    "the piece of rank {rank} holds chunk {c}; the domain has {n} chunks"
                 ));
             };
-            if std::mem::replace(&mut seen[k], true) {
-                return bad(format!("chunk {k} of a domain is in two pieces"));
+            if std::mem::replace(&mut seen[c], true) {
+                return bad(format!("chunk {c} of a domain is in two pieces"));
             }
-            let (hs, ss) = (history_spans[k].clone(), sigma_spans[k].clone());
-            if at_h + hs.len() > h.len() || at_s + ss.len() > s.len() {
-                return bad(format!(
-                    "the piece of rank {rank} ends inside the values of chunk {k}"
-                ));
-            }
-            history[hs.clone()].copy_from_slice(&h[at_h..at_h + hs.len()]);
-            sigma[ss.clone()].copy_from_slice(&s[at_s..at_s + ss.len()]);
-            at_h += hs.len();
-            at_s += ss.len();
+            mine.push(c);
         }
-        if (at_h, at_s) != (h.len(), s.len()) {
-            return bad(format!("the piece of rank {rank} holds values of no chunk"));
+        chunks_of.push(mine);
+    }
+    if let Some(c) = seen.iter().position(|&s| !s) {
+        return bad(format!("chunk {c} of a domain is in no piece"));
+    }
+    for (rank, chunks) in chunks_of.iter().enumerate() {
+        if !chunks.iter().any(|&c| wanted(c)) {
+            continue;
+        }
+        let mut v = set.values(rank, k)?;
+        let h = v.f64s("a piece's facet history")?;
+        let s = v.f64s("a piece's facet tractions")?;
+        v.finish("a piece's facet state")?;
+        let nh: usize = chunks.iter().map(|&c| history_spans[c].len()).sum();
+        let ns: usize = chunks.iter().map(|&c| sigma_spans[c].len()).sum();
+        if (h.len(), s.len()) != (nh, ns) {
+            return bad(format!(
+                "the piece of rank {rank} holds {} history values and {} tractions for chunks with {nh} and {ns}",
+                h.len(),
+                s.len()
+            ));
+        }
+        let (mut at_h, mut at_s) = (0, 0);
+        for &c in chunks {
+            let (lh, ls) = (history_spans[c].len(), sigma_spans[c].len());
+            put(c, &h[at_h..at_h + lh], &s[at_s..at_s + ls]);
+            at_h += lh;
+            at_s += ls;
         }
     }
-    match seen.iter().position(|&s| !s) {
-        Some(k) => bad(format!("chunk {k} of a domain is in no piece")),
-        None => Ok(()),
-    }
+    Ok(())
 }
 
-/// One part's u, v, a, du, f_int, f_ext and reactions from every piece (each its first DOF and
-/// the seven lists of its owned DOFs): every DOF from exactly one piece.
-fn state_from_pieces(pieces: &mut [Reader<'_>], s: &mut State) -> Result<(), CheckpointError> {
+/// One part's u, v, a, du, f_int, f_ext and reactions from the next record of the pieces
+/// (each its DOFs `start..start + len` and seven lists): every DOF in at least one piece (the
+/// DOFs two ranks advance are in both, with the same values). The DOFs `needed` are read from
+/// as few pieces as cover them (each step the piece that holds the first DOF not yet read and
+/// reaches furthest), and only they are set.
+fn state_from_pieces(
+    pieces: Option<&PieceSet>,
+    s: &mut State,
+    needed: std::ops::Range<usize>,
+) -> Result<(), CheckpointError> {
     let bad = |m: String| Err(CheckpointError::Mismatch(m));
+    let Some(set) = pieces else {
+        return bad(
+            "the kinematic state is in the ranks' pieces, and the checkpoint lists none".into(),
+        );
+    };
+    let (k, extents) = set.next_record("kinematic state")?;
     let n = s.u.len();
     let mut seen = vec![false; n];
-    for (rank, p) in pieces.iter_mut().enumerate() {
-        let start = p.u64("a piece's kinematic state")?;
-        let mut len = None;
-        for a in s.per_dof_mut() {
-            let v = p.f64s("a piece's kinematic state")?;
-            let end = usize::try_from(start)
-                .ok()
-                .and_then(|b| b.checked_add(v.len()))
-                .filter(|&e| e <= n && len.is_none_or(|l| l == v.len()));
-            let Some(end) = end else {
+    let mut spans = Vec::with_capacity(extents.len());
+    for (rank, e) in extents.iter().enumerate() {
+        let &&Extent::Dofs { start, len } = e else {
+            return bad(format!(
+                "the piece of rank {rank} holds a facet state where the checkpoint has a kinematic state"
+            ));
+        };
+        let span = usize::try_from(start)
+            .ok()
+            .zip(usize::try_from(len).ok())
+            .and_then(|(b, l)| Some(b..b.checked_add(l)?))
+            .filter(|r| r.end <= n);
+        let Some(span) = span else {
+            return bad(format!(
+                "the piece of rank {rank} holds {len} values of the kinematic state from DOF {start}; the part has {n} DOFs"
+            ));
+        };
+        seen[span.clone()].fill(true);
+        spans.push(span);
+    }
+    if let Some(k) = seen.iter().position(|&x| !x) {
+        return bad(format!("DOF {k} of a part is in no piece"));
+    }
+    let mut next = needed.start;
+    while next < needed.end {
+        let (rank, span) = spans
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.contains(&next))
+            .max_by_key(|(rank, r)| (r.end, std::cmp::Reverse(*rank)))
+            .map(|(rank, r)| (rank, r.clone()))
+            .expect("every DOF is in a piece");
+        let (a, b) = (next, span.end.min(needed.end));
+        let mut v = set.values(rank, k)?;
+        for (arr, what) in s.per_dof_mut().into_iter().zip(State::PER_DOF_NAMES) {
+            let x = v.f64s(what)?;
+            if x.len() != span.len() {
                 return bad(format!(
-                    "the piece of rank {rank} holds {} values of the kinematic state from DOF {start}; the part has {n} DOFs",
-                    v.len()
+                    "the piece of rank {rank} holds {} values of {what} for {} DOFs",
+                    x.len(),
+                    span.len()
                 ));
-            };
-            len = Some(v.len());
-            a[end - v.len()..end].copy_from_slice(&v);
+            }
+            arr[a..b].copy_from_slice(&x[a - span.start..b - span.start]);
         }
-        let (b, l) = (start as usize, len.unwrap_or(0));
-        if let Some(k) = seen[b..b + l].iter().position(|&x| x) {
-            return bad(format!("DOF {} of a part is in two pieces", b + k));
-        }
-        seen[b..b + l].fill(true);
+        v.finish("a piece's kinematic state")?;
+        next = b;
     }
-    match seen.iter().position(|&x| !x) {
-        Some(k) => bad(format!("DOF {k} of a part is in no piece")),
-        None => Ok(()),
-    }
+    Ok(())
 }
 
-/// Save one part: [`save_domain`] then [`save_state`] (its owned DOFs in the rank's piece when
-/// the domain runs owner-computes and `w` has a piece).
+/// Save one part: [`save_domain`] then [`save_state`] (the DOFs the rank advances in its piece
+/// when the domain runs owner-computes and `w` has a piece: its owned DOFs and the tail of its
+/// last DOF chunk, [`crate::dist::Advance::advanced`], which the next rank owns and writes
+/// too, with the same bits).
 pub fn save_part(w: &mut Writer, d: &Domain, s: &State) {
     save_domain(w, d);
-    let owned = d.owner_computes().map(|(_, a)| a.owned_dofs(d.ndof));
-    save_state(w, s, owned);
+    let advanced = d.owner_computes().map(|(_, a)| a.advanced_dofs(d.ndof));
+    save_state(w, s, advanced);
 }
 
-/// Restore one part written by [`save_part`].
+/// Restore one part written by [`save_part`]. From pieces, a domain that stores only some
+/// chunks (a rank of a distributed run) reads the pieces that hold them, and under
+/// owner-computes the state of the DOFs it advances only (the others are its halo, which the
+/// next force evaluation brings, or another rank's).
 pub fn restore_part(
     r: &mut Reader<'_>,
     d: &mut Domain,
     s: &mut State,
 ) -> Result<(), CheckpointError> {
     restore_domain(r, d)?;
-    restore_state(r, s)
+    let needed = d
+        .owner_computes()
+        .map_or(0..s.u.len(), |(_, a)| a.advanced_dofs(d.ndof));
+    restore_state(r, s, needed)
 }
 
 #[cfg(test)]
@@ -722,108 +1168,210 @@ mod tests {
         assert_eq!(fnv1a(b"foobar"), 0x8594_4171_f739_67e8);
     }
 
-    /// A domain's facet state from pieces: placed chunk by chunk; a chunk in two pieces or in
-    /// none, values of no chunk, and no pieces at all are refused.
+    /// Pieces written to a fresh folder (rank order: each `(chunks or DOFs, values)` record
+    /// list), opened as a checkpoint of step 7 lists them.
+    fn piece_set(name: &str, pieces: &[Vec<(Extent, Vec<Vec<f64>>)>]) -> PieceSet {
+        let dir = std::env::temp_dir().join(format!("ldpm-pieces-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut listed = Vec::new();
+        for (rank, records) in pieces.iter().enumerate() {
+            let mut p = PieceWriter::new(rank, pieces.len(), 7);
+            for (extent, lists) in records {
+                let w = p.record(extent.clone());
+                for l in lists {
+                    w.f64s(l);
+                }
+            }
+            let w = p.finish();
+            let name = format!("p{rank}");
+            write_file(&dir.join(&name), &w).unwrap();
+            listed.push((name, fnv1a(&w.buf)));
+        }
+        PieceSet::open(&dir, &listed, 7).unwrap()
+    }
+
+    /// A domain's facet state from pieces: placed chunk by chunk; only the pieces that hold a
+    /// wanted chunk are read; a chunk in two pieces or in none, a chunk past the domain's, a
+    /// record of the wrong kind or size, and no pieces at all are refused.
     #[test]
     fn facet_state_from_pieces_covers_every_chunk_once() {
         // Three chunks: history spans of 2, 1, 2 values; tractions 3 values per facet.
         let hs = [0..2, 2..3, 3..5];
         let ss = [0..6, 6..9, 9..15];
-        let piece = |chunks: &[u64], h: &[f64], s: &[f64]| {
-            let mut w = Writer::new();
-            w.u64(chunks.len() as u64);
-            for &c in chunks {
-                w.u64(c);
-            }
-            w.f64s(h);
-            w.f64s(s);
-            w.buf
-        };
         let sig = |c: f64| [c; 3];
         let s2 = [sig(2.0), sig(2.5)].concat();
         let s0 = [sig(0.0), sig(0.5)].concat();
         let s1 = sig(1.0).to_vec();
-        let run = |bufs: &[Vec<u8>]| {
-            let mut readers: Vec<Reader> = bufs.iter().map(|b| Reader::new(b)).collect();
+        let chunks = |c: &[u64], h: &[f64], s: &[f64]| {
+            vec![(Extent::Chunks(c.to_vec()), vec![h.to_vec(), s.to_vec()])]
+        };
+        type Got = Result<(Vec<f64>, Vec<f64>, usize), CheckpointError>;
+        let run = |set: &PieceSet, wanted: &dyn Fn(usize) -> bool| -> Got {
             let (mut h, mut s) = (vec![f64::NAN; 5], vec![f64::NAN; 15]);
-            from_pieces(&mut readers, &hs, &ss, &mut h, &mut s).map(|()| (h, s))
+            from_pieces(
+                Some(set),
+                &hs,
+                &ss,
+                &mut |c, hv, sv| {
+                    h[hs[c].clone()].copy_from_slice(hv);
+                    s[ss[c].clone()].copy_from_slice(sv);
+                },
+                wanted,
+            )
+            .map(|()| (h, s, set.reads().1))
         };
         // Rank 0 holds chunks 2 and 0 (any order), rank 1 chunk 1.
-        let a = piece(
+        let a = chunks(
             &[2, 0],
             &[20.0, 21.0, 0.0, 1.0],
             &[s2.clone(), s0.clone()].concat(),
         );
-        let b = piece(&[1], &[10.0], &s1);
-        let (h, s) = run(&[a.clone(), b.clone()]).unwrap();
+        let b = chunks(&[1], &[10.0], &s1);
+        let (h, s, read) = run(&piece_set("ab", &[a.clone(), b.clone()]), &|_| true).unwrap();
         assert_eq!(h, [0.0, 1.0, 10.0, 20.0, 21.0]);
         assert_eq!(s, [s0.clone(), s1.clone(), s2.clone()].concat());
+        assert_eq!(read, 2);
+        // Chunk 1 alone: rank 1's piece is read, rank 0's is not.
+        let (h, _, read) = run(&piece_set("b-only", &[a.clone(), b.clone()]), &|c| c == 1).unwrap();
+        assert_eq!(read, 1);
+        assert_eq!(h[2], 10.0);
+        assert!(h[0].is_nan() && h[4].is_nan());
         let err = |m: &str| Err(CheckpointError::Mismatch(m.into()));
+        let all = |name: &str, p: &[Vec<(Extent, Vec<Vec<f64>>)>]| run(&piece_set(name, p), &|_| true);
         assert_eq!(
-            run(std::slice::from_ref(&a)),
+            all("a", std::slice::from_ref(&a)),
             err("chunk 1 of a domain is in no piece")
         );
         assert_eq!(
-            run(&[a.clone(), b.clone(), b.clone()]),
+            all("abb", &[a.clone(), b.clone(), b.clone()]),
             err("chunk 1 of a domain is in two pieces")
         );
-        let c = piece(&[1], &[10.0, 11.0], &s1);
         assert_eq!(
-            run(&[a.clone(), c]),
-            err("the piece of rank 1 holds values of no chunk")
+            all("ac", &[a.clone(), chunks(&[1], &[10.0, 11.0], &s1)]),
+            err("the piece of rank 1 holds 2 history values and 3 tractions for chunks with 1 and 3")
         );
-        let d = piece(&[7], &[], &[]);
         assert_eq!(
-            run(&[a.clone(), d]),
+            all("ad", &[a.clone(), chunks(&[7], &[], &[])]),
             err("the piece of rank 1 holds chunk 7; the domain has 3 chunks")
         );
-        let e = piece(&[1], &[], &[]);
+        let dofs = vec![(Extent::Dofs { start: 0, len: 0 }, vec![])];
         assert_eq!(
-            run(&[a, e]),
-            err("the piece of rank 1 ends inside the values of chunk 1")
+            all("ae", &[a, dofs]),
+            err("the piece of rank 1 holds a kinematic state where the checkpoint has a facet state")
         );
         assert_eq!(
-            run(&[]),
-            err("the facet state is in the ranks' pieces, and the checkpoint lists none")
+            from_pieces(None, &hs, &ss, &mut |_, _, _| {}, &|_| true),
+            Err(CheckpointError::Mismatch(
+                "the facet state is in the ranks' pieces, and the checkpoint lists none".into()
+            ))
         );
     }
 
-    /// A part's kinematic state from pieces: each piece's owned DOFs placed; a DOF in two
-    /// pieces or in none, and values past the part's DOFs, are refused.
+    /// A part's kinematic state from pieces: each piece's DOFs placed, only those needed and
+    /// only from as few pieces as hold them; a DOF in no piece, and values past the part's
+    /// DOFs, are refused.
     #[test]
     fn kinematic_state_from_pieces_covers_every_dof_once() {
         let piece = |start: u64, vals: &[f64]| {
-            let mut w = Writer::new();
-            w.u64(start);
-            for k in 0..7 {
-                let v: Vec<f64> = vals.iter().map(|x| x + 10.0 * k as f64).collect();
-                w.f64s(&v);
-            }
-            w.buf
+            let lists = (0..7)
+                .map(|k| vals.iter().map(|x| x + 10.0 * k as f64).collect())
+                .collect();
+            vec![(
+                Extent::Dofs {
+                    start,
+                    len: vals.len() as u64,
+                },
+                lists,
+            )]
         };
-        let run = |bufs: &[Vec<u8>]| {
-            let mut readers: Vec<Reader> = bufs.iter().map(|b| Reader::new(b)).collect();
+        let run = |name: &str, p: &[Vec<(Extent, Vec<Vec<f64>>)>], needed: std::ops::Range<usize>| {
+            let set = piece_set(&format!("dofs-{name}"), p);
             let mut s = State::zeros(5, 1e-6);
-            state_from_pieces(&mut readers, &mut s).map(|()| s)
+            state_from_pieces(Some(&set), &mut s, needed).map(|()| (s, set.reads().1))
         };
         let (a, b) = (piece(0, &[1.0, 2.0]), piece(2, &[3.0, 4.0, 5.0]));
-        let s = run(&[a.clone(), b.clone()]).unwrap();
+        let (s, read) = run("ab", &[a.clone(), b.clone()], 0..5).unwrap();
         assert_eq!(s.u, [1.0, 2.0, 3.0, 4.0, 5.0]);
         assert_eq!(s.f_ext, [51.0, 52.0, 53.0, 54.0, 55.0]);
         assert_eq!(s.reaction, [61.0, 62.0, 63.0, 64.0, 65.0]);
+        assert_eq!(read, 2);
+        // DOFs 3 and 4 only: rank 1's piece, and the other DOFs left as they were.
+        let (s, read) = run("b-only", &[a.clone(), b.clone()], 3..5).unwrap();
+        assert_eq!((s.u, read), (vec![0.0, 0.0, 0.0, 4.0, 5.0], 1));
         let err = |m: &str| Err(CheckpointError::Mismatch(m.into()));
-        let got = |r: Result<State, CheckpointError>| r.map(|s| s.u);
+        let got = |r: Result<(State, usize), CheckpointError>| r.map(|(s, _)| s.u);
         assert_eq!(
-            got(run(std::slice::from_ref(&a))),
+            got(run("a", std::slice::from_ref(&a), 0..5)),
             err("DOF 2 of a part is in no piece")
         );
+        // DOFs in two pieces (those two ranks advance): read from as few as cover them.
+        let c = piece(1, &[2.0, 3.0, 4.0, 5.0]);
+        let (s, read) = run("ac", &[a.clone(), c.clone()], 0..5).unwrap();
+        assert_eq!((s.u, read), (vec![1.0, 2.0, 3.0, 4.0, 5.0], 2));
+        let (s, read) = run("ac-tail", &[a.clone(), c], 1..5).unwrap();
+        assert_eq!((s.u, read), (vec![0.0, 2.0, 3.0, 4.0, 5.0], 1));
         assert_eq!(
-            got(run(&[a.clone(), piece(1, &[3.0, 4.0, 5.0, 6.0])])),
-            err("DOF 1 of a part is in two pieces")
+            got(run("ad", &[a, piece(2, &[3.0, 4.0, 5.0, 6.0])], 0..5)),
+            err("the piece of rank 1 holds 4 values of the kinematic state from DOF 2; the part has 5 DOFs")
+        );
+    }
+
+    /// Opening a checkpoint's pieces reads their tables of contents only, and refuses a piece
+    /// with another checksum than the list's, in another place than its header's, or cut
+    /// short; a piece that changed after it was opened is refused when its values are read.
+    #[test]
+    fn pieces_are_opened_by_their_tables_of_contents() {
+        let dir = std::env::temp_dir().join(format!("ldpm-pieces-open-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut p = PieceWriter::new(0, 1, 3);
+        p.record(Extent::Chunks(vec![0])).f64s(&[1.0; 1000]);
+        let w = p.finish();
+        let sum = fnv1a(&w.buf);
+        write_file(&dir.join("p"), &w).unwrap();
+        let listed = |s: u64| vec![("p".to_string(), s)];
+        let set = PieceSet::open(&dir, &listed(sum), 3).unwrap();
+        assert_eq!(set.reads(), (1, 0, 0));
+        let why = |r: Result<PieceSet, CheckpointError>| match r {
+            Err(CheckpointError::Piece { name, why }) => format!("{name}: {why}"),
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(
+            why(PieceSet::open(&dir, &listed(7), 3)),
+            format!("p: its contents' checksum is {sum:016x}, the checkpoint lists 0000000000000007: a piece of another checkpoint")
         );
         assert_eq!(
-            got(run(&[a, piece(2, &[3.0, 4.0, 5.0, 6.0])])),
-            err("the piece of rank 1 holds 4 values of the kinematic state from DOF 2; the part has 5 DOFs")
+            why(PieceSet::open(&dir, &listed(sum), 4)),
+            "p: it is rank 0 of 1 at step 3, listed as rank 0 of 1 at step 4"
+        );
+        // Read its values: once, all of its payload.
+        let (_, mut found) = set.next_record("facet state").unwrap();
+        assert_eq!(found.pop(), Some(&Extent::Chunks(vec![0])));
+        assert_eq!(set.values(0, 0).unwrap().f64s("x").unwrap(), [1.0; 1000]);
+        assert_eq!(set.reads(), (1, 1, w.buf.len() as u64));
+        assert!(set.finish().is_ok());
+        // Changed after it was opened: a damaged value.
+        let set = PieceSet::open(&dir, &listed(sum), 3).unwrap();
+        let mut bytes = std::fs::read(dir.join("p")).unwrap();
+        bytes[HEADER_BYTES + 40] ^= 1;
+        std::fs::write(dir.join("p"), &bytes).unwrap();
+        let _ = set.next_record("facet state").unwrap();
+        match set.values(0, 0) {
+            Err(CheckpointError::Piece { why, .. }) => {
+                assert!(why.starts_with("corrupted checkpoint: checksum "), "{why}")
+            }
+            other => panic!("{other:?}"),
+        }
+        // Cut short.
+        std::fs::write(dir.join("p"), &bytes[..bytes.len() - 9]).unwrap();
+        assert_eq!(
+            why(PieceSet::open(&dir, &listed(sum), 3)),
+            format!(
+                "p: truncated checkpoint: {} bytes, the header announces {}",
+                bytes.len() - 9,
+                bytes.len()
+            )
         );
     }
 

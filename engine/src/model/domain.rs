@@ -916,6 +916,16 @@ impl Domain {
         self.store.at.iter().map(|&a| a != NOT_STORED).collect()
     }
 
+    /// Per chunk (chunk order): where this domain stores it — its facets in [`Domain::sigma`]
+    /// and its values in [`Domain::history`] — or `None` for a chunk it does not store (a
+    /// checkpoint's restore writes a chunk's state there: [`crate::checkpoint`]).
+    pub(crate) fn stored_places(&self) -> Vec<Option<(Range<usize>, Range<usize>)>> {
+        self.chunks()
+            .into_iter()
+            .map(|p| p.stored.zip(p.stored_history))
+            .collect()
+    }
+
     /// Per chunk (chunk order): its facets' values in the history of the whole domain (that
     /// of [`Domain::history`] while every chunk is stored, and of a checkpoint; empty for a
     /// law without history).

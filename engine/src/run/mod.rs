@@ -62,6 +62,11 @@ pub struct RunOptions {
     /// `history.csv` is cut to the rows written up to it and continued, snapshots continue
     /// their numbering. Refused when the scene changed in a way that affects the state.
     pub restart: Option<PathBuf>,
+    /// With `restart`: the stepper holds the checkpoint's state already
+    /// ([`restore_checkpoint`]: a distributed run restores it before its ranks agree to
+    /// start), so the run reads only the rest of the main file (step, health, recorder,
+    /// snapshots) and no piece.
+    pub restored: bool,
     /// A flag read once per macro step: when it holds a signal number (non-zero) the run ends
     /// at this step boundary with status `interrupted`, a checkpoint and flushed outputs. The
     /// CLI passes [`signals::install`]'s; `None`: the run cannot be interrupted this way.
@@ -479,12 +484,37 @@ fn check_steps(stepper: &dyn Stepper) -> Result<Checks, PrepareError> {
 /// restart); the macro step it was written after. For programs that examine a run's state
 /// without running on from it (`ldpm-bench` replays the force kernels on a post-peak state).
 pub fn load_checkpoint(prep: &mut Prepared, path: &Path) -> Result<u64, String> {
+    restore_checkpoint(prep, path).map(|r| r.step)
+}
+
+/// What [`restore_checkpoint`] restored and read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Restored {
+    /// The macro step the checkpoint was written after.
+    pub step: u64,
+    /// The pieces the checkpoint lists (0: a checkpoint of one process).
+    pub pieces: usize,
+    /// How many of them were read (not only their tables of contents).
+    pub pieces_read: usize,
+    /// Their payload bytes.
+    pub piece_bytes_read: u64,
+}
+
+/// [`load_checkpoint`], saying what was read: a rank of a distributed run whose domains keep
+/// only their own chunks reads only the pieces that hold them (and, owner-computes, its DOFs),
+/// and the run it then starts with [`RunOptions::restored`] reads none again.
+pub fn restore_checkpoint(prep: &mut Prepared, path: &Path) -> Result<Restored, String> {
     let scene = prep.scene.clone();
     let mut rec = Recorder::new(&*prep.stepper, scene.model.ndof(), &scene.monitors, false);
     let hashes = restart::section_hashes(&scene, &*prep.stepper, &prep.plan, &rec.columns);
     let mut health = Health::new(&scene.file.health);
-    restart::resume(path, &hashes, &mut *prep.stepper, &mut health, &mut rec)
-        .map(|r| r.step)
+    restart::resume(path, &hashes, Some(&mut *prep.stepper), &mut health, &mut rec)
+        .map(|r| Restored {
+            step: r.step,
+            pieces: r.pieces.0,
+            pieces_read: r.pieces.1,
+            piece_bytes_read: r.pieces.2,
+        })
         .map_err(|e| format!("checkpoint {}: {e}", path.display()))
 }
 
@@ -561,7 +591,13 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
     let mut health = Health::new(&scene.file.health);
     // A restart reads and checks its checkpoint before any output is touched.
     let resumed = match &opts.restart {
-        Some(path) => match restart::resume(path, &hashes, &mut *stepper, &mut health, &mut rec) {
+        Some(path) => match restart::resume(
+            path,
+            &hashes,
+            (!opts.restored).then_some(&mut *stepper as &mut dyn Stepper),
+            &mut health,
+            &mut rec,
+        ) {
             Ok(r) => Some(r),
             Err(e) => {
                 summary.status = Status::Error;
@@ -654,15 +690,12 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
                 .find_map(|p| p.domain.exchange())
                 .expect("a run with piece checkpoints has an exchange");
             let main = Path::new(&summary.out_dir).join(restart::CHECKPOINT_FILE);
-            let mut piece = crate::checkpoint::Writer::new();
-            piece.u32(pc.rank as u32);
-            piece.u32(pc.ranks as u32);
-            piece.u64(step);
+            let piece = crate::checkpoint::PieceWriter::new(pc.rank, pc.ranks, step);
             let times = snaps.as_ref().map_or(&[][..], |s| &s.times[..]);
             let (mut w, piece) =
                 restart::payload(&hashes, step, stepper, health, rec, times, Some(piece))
                     .map_err(|e| format!("checkpoint {}: {e}", main.display()))?;
-            let piece = piece.expect("a piece asked for is returned");
+            let piece = piece.expect("a piece asked for is returned").finish();
             let dir = main.with_file_name(crate::checkpoint::PIECES_DIR);
             let sum = crate::checkpoint::fnv1a(&piece.buf);
             let name = crate::checkpoint::piece_name(step, pc.rank, pc.ranks, sum);

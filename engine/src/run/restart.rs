@@ -14,7 +14,7 @@
 
 use super::health::Health;
 use super::recorder::Recorder;
-use crate::checkpoint::{self, CheckpointError, Fnv, Reader, Writer};
+use crate::checkpoint::{self, CheckpointError, Fnv, PieceSet, PieceWriter, Reader, Writer};
 use crate::integrator::Stepper;
 use crate::plan::SplitPlan;
 use crate::scenario::Scene;
@@ -35,6 +35,9 @@ pub(crate) struct Resume {
     pub rows: u64,
     /// Times of the snapshots written up to it [s].
     pub snapshot_times: Vec<f64>,
+    /// The pieces the checkpoint lists, how many of them this process read (their values,
+    /// not only their tables of contents) and their payload bytes: see [`resume`].
+    pub pieces: (usize, usize, u64),
 }
 
 /// The hash of every section of `scene` that affects the state (see the module docs).
@@ -188,8 +191,8 @@ pub(crate) fn payload(
     health: &Health,
     rec: &Recorder,
     snapshot_times: &[f64],
-    piece: Option<Writer>,
-) -> Result<(Writer, Option<Writer>), CheckpointError> {
+    piece: Option<PieceWriter>,
+) -> Result<(Writer, Option<PieceWriter>), CheckpointError> {
     let mut w = Writer::new();
     w.u32(hashes.len() as u32);
     for (name, h) in hashes {
@@ -237,11 +240,16 @@ pub(crate) fn remove_old_pieces(dir: &Path, step: u64, keep: &[(String, u64)]) {
 }
 
 /// Read the checkpoint `path`, check it against the scene's `hashes`, and restore the
-/// stepper, health and recorder from it.
+/// stepper, health and recorder from it. A distributed checkpoint's pieces are opened (their
+/// tables of contents read and checked against the list), and the stepper's restore reads the
+/// values of those that hold the chunks and DOFs its domains keep ([`PieceSet`]): on a rank of
+/// a distributed run restored after its domains are partitioned, the pieces of its share.
+/// `stepper: None` (its state restored already, from this checkpoint): the rest only, and no
+/// piece is opened.
 pub(crate) fn resume(
     path: &Path,
     hashes: &Hashes,
-    stepper: &mut dyn Stepper,
+    stepper: Option<&mut dyn Stepper>,
     health: &mut Health,
     rec: &mut Recorder,
 ) -> Result<Resume, CheckpointError> {
@@ -279,50 +287,21 @@ pub(crate) fn resume(
         listed.push((name, r.u64("the list of pieces")?));
     }
     r.finish("the checkpoint")?;
-    // Every piece, checked against the list and its own header.
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let mut payloads = Vec::with_capacity(listed.len());
-    for (name, sum) in &listed {
-        let piece = |why: String| CheckpointError::Piece {
-            name: name.clone(),
-            why,
-        };
-        let p = checkpoint::read_file(&dir.join(name)).map_err(|e| piece(e.to_string()))?;
-        let found = checkpoint::fnv1a(&p);
-        if found != *sum {
-            return Err(piece(format!(
-                "its contents' checksum is {found:016x}, the checkpoint lists {sum:016x}: a piece of another checkpoint"
-            )));
-        }
-        payloads.push(p);
+    let mut pieces = (listed.len(), 0, 0);
+    if let Some(stepper) = stepper {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let set = PieceSet::open(dir, &listed, step)?;
+        let mut inner = Reader::new(block).with_pieces(&set);
+        stepper.restore(&mut inner)?;
+        inner.finish("the integrator state")?;
+        inner.finish_pieces()?;
+        pieces = set.reads();
     }
-    let mut pieces = Vec::with_capacity(payloads.len());
-    for (rank, (p, (name, _))) in payloads.iter().zip(&listed).enumerate() {
-        let mut pr = Reader::new(p);
-        let head = (
-            pr.u32("a piece's header")?,
-            pr.u32("a piece's header")?,
-            pr.u64("a piece's header")?,
-        );
-        if head != (rank as u32, n, step) {
-            return Err(CheckpointError::Piece {
-                name: name.clone(),
-                why: format!(
-                    "it is rank {} of {} at step {}, listed as rank {rank} of {n} at step {step}",
-                    head.0, head.1, head.2
-                ),
-            });
-        }
-        pieces.push(pr);
-    }
-    let mut inner = Reader::new(block).with_pieces(pieces);
-    stepper.restore(&mut inner)?;
-    inner.finish("the integrator state")?;
-    inner.finish_pieces()?;
     Ok(Resume {
         step,
         rows,
         snapshot_times,
+        pieces,
     })
 }
 
