@@ -29,17 +29,18 @@
 //! (`RunOptions::release_model_facets`), so after set-up a rank's memory for facets is mostly
 //! its share (8 bytes of ids per facet, the slot buffers and, for a law with a volumetric
 //! stress, the A ℓ t_V of every facet stay whole); set-up itself still builds the whole
-//! model and domains on every rank, and a restart reads every piece of the checkpoint on
-//! every rank.
+//! model and domains on every rank.
 //!
 //! Only a chunk's owner keeps its facets' material history and tractions current, and a rank
 //! computes the tet volumetric strains ε_V of only the tets its chunks' facets read
 //! (`Domain::needed_tets`): at a checkpoint each rank writes the history and tractions of the
-//! chunks it owns (and, owner-computes, the state of the particles it owns) to its own piece
-//! (`checkpoint.pieces/`, [`ldpm_engine::checkpoint`]), rank 0 the rest (each tet's ε_V
+//! chunks it owns (and, owner-computes, the state of the particles it advances) to its own
+//! piece (`checkpoint.pieces/`, [`ldpm_engine::checkpoint`]), rank 0 the rest (each tet's ε_V
 //! gathered to it from the owner of the first chunk that reads it:
-//! [`ChunkExchange::gather_chunks`]) and the list of pieces, and a restart on any number of
-//! ranks reads every piece on every rank. Snapshots
+//! [`ChunkExchange::gather_chunks`]) and the list of pieces. A restart on any number of ranks
+//! restores each rank after its domains are partitioned (`restore`): it reads every piece's
+//! table of contents, and the values of only the pieces that hold the chunks it keeps and the
+//! DOFs it advances, once (its own piece alone on the partition that wrote them). Snapshots
 //! are parallel VTU: each rank writes the pieces of its chunks' facets and its particles
 //! ([`run::Pieces`]), rank 0 the `.pvtu` files and the series.
 //!

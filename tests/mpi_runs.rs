@@ -283,6 +283,20 @@ fn copy_folder(from: &Path, to: &Path) {
     }
 }
 
+/// The pieces each rank of a restart from the 2-rank checkpoint of `step` read, from rank 0's
+/// line `distributed: restart from step S: pieces read per rank [a, b, …] of the checkpoint's
+/// 2 (…)`.
+fn pieces_read(stderr: &str, step: u64) -> Vec<usize> {
+    let head = format!("distributed: restart from step {step}: pieces read per rank [");
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with(&head))
+        .unwrap_or_else(|| panic!("no line {head:?} in {stderr}"));
+    let (list, rest) = line[head.len()..].split_once(']').unwrap();
+    assert!(rest.starts_with(" of the checkpoint's 2 ("), "{line}");
+    list.split(", ").map(|x| x.parse().unwrap()).collect()
+}
+
 /// Checkpoints and restarts of `scene` on N ranks:
 /// * with `output.checkpoint_every`, a 2-rank run ends with a main file and the two pieces of
 ///   its last step (those of the earlier checkpoints removed), the facet state in the pieces
@@ -332,12 +346,14 @@ fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
         );
     }
     // The facet state (history, tractions) and the particles' state are in the pieces: what
-    // the main file lacks, and the pieces hold besides only their headers and chunk lists
-    // (8 B per chunk).
+    // the main file lacks, and the pieces hold besides only their headers and tables of
+    // contents (8 B per chunk) and, twice, the DOFs two ranks advance (rank 0 the tail of its
+    // last DOF chunk, fewer than 512 DOFs × 7 arrays × 8 B in each of at most 3 parts).
     let in_pieces: u64 = last_pieces.iter().map(|(_, b)| b).sum();
     let (whole, main) = (ck(&straight).len() as u64, ck(&two).len() as u64);
+    let tails = 3 * 511 * 7 * 8;
     assert!(
-        main < whole && whole - main < in_pieces && in_pieces - (whole - main) < 8192,
+        main < whole && whole - main < in_pieces && in_pieces - (whole - main) < 8192 + tails,
         "main file {main} B, one process's {whole} B, pieces {in_pieces} B"
     );
     // Stopped half-way.
@@ -387,6 +403,13 @@ fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
         let o = run(np, &path, &out, &["--restart", c.to_str().unwrap()], 0);
         let stdout = String::from_utf8_lossy(&o.stdout);
         assert_eq!(stdout.matches("status: Completed").count(), 1, "{stdout}");
+        // Each rank reads the pieces of its share (after rebalancing, those of the chunks
+        // that moved too: `a_restart_reads_the_pieces_of_its_share_once` without).
+        if np > 0 {
+            let read = pieces_read(&String::from_utf8_lossy(&o.stderr), k.parse().unwrap());
+            assert_eq!(read.len(), np, "{read:?}");
+            assert!(read.iter().all(|&r| r == 1 || r == 2), "{folder}: {read:?}");
+        }
         let h = std::fs::read_to_string(out.join("history.csv")).unwrap();
         assert!(
             h == reference,
@@ -850,6 +873,65 @@ fn a_bad_checkpoint_is_refused_on_every_rank_with_one_message() {
 /// A distributed checkpoint whose piece is missing, or is the piece of another checkpoint, is
 /// refused with its name and the reason, on one process and (once) on 2 ranks; the previous
 /// checkpoint's pieces are removed once the next main file is written.
+/// A restart reads each piece at most once per rank, and only the pieces of the rank's share:
+/// from a 2-rank checkpoint (no rebalancing: the cut that wrote it), on 2 ranks each rank its
+/// own piece, on 3 ranks no rank both, on one process both; the restarted histories are the
+/// straight run's.
+#[test]
+fn a_restart_reads_the_pieces_of_its_share_once() {
+    let dir = scratch("share-of-pieces");
+    let scene = data("prism-crack-cd.ron");
+    let scene = scene.to_str().unwrap();
+    let fixed = ["--rebalance-every", "0"];
+    let args = |out: &Path, extra: &[&str]| {
+        let mut a = vec![
+            "run".to_string(),
+            scene.to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let straight = dir.join("straight");
+    let a = args(&straight, &[]);
+    single(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>(), 0);
+    let reference = std::fs::read(straight.join("history.csv")).unwrap();
+    let first = dir.join("first");
+    let mut extra = vec!["--stop-after", "100"];
+    extra.extend_from_slice(&fixed);
+    let a = args(&first, &extra);
+    ranks(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>(), 128);
+    for np in [2, 3, 1] {
+        let out = dir.join(format!("on{np}"));
+        copy_folder(&first, &out);
+        let ck = out.join("checkpoint.ldpmck");
+        let mut extra = vec!["--restart", ck.to_str().unwrap()];
+        if np > 1 {
+            extra.extend_from_slice(&fixed);
+        }
+        let a = args(&out, &extra);
+        let a: Vec<&str> = a.iter().map(|s| s.as_str()).collect();
+        if np == 1 {
+            single(&a, 0);
+        } else {
+            let o = ranks(np, &a, 0);
+            let read = pieces_read(&String::from_utf8_lossy(&o.stderr), 100);
+            if np == 2 {
+                assert_eq!(read, [1, 1]);
+            } else {
+                assert_eq!(read.len(), 3);
+                assert!(read.iter().all(|&r| r == 1 || r == 2), "{read:?}");
+                assert!(read.iter().sum::<usize>() < 6, "{read:?}");
+            }
+        }
+        assert!(
+            std::fs::read(out.join("history.csv")).unwrap() == reference,
+            "restarted on {np}: history.csv differs from the straight run"
+        );
+    }
+}
+
 #[test]
 fn a_missing_or_foreign_piece_is_refused_with_its_name() {
     let dir = scratch("bad-pieces");

@@ -572,17 +572,21 @@ impl PieceSet {
                 name: name.clone(),
                 why,
             };
-            let toc = read_toc(&dir.join(name), (rank, listed.len(), step), *sum)
-                .map_err(|e| match e {
-                    CheckpointError::Piece { why, .. } => piece(why),
-                    e => piece(e.to_string()),
-                })?;
+            let toc =
+                read_toc(&dir.join(name), (rank, listed.len(), step), *sum).map_err(
+                    |e| match e {
+                        CheckpointError::Piece { why, .. } => piece(why),
+                        e => piece(e.to_string()),
+                    },
+                )?;
             tocs.push(toc);
         }
         Ok(PieceSet {
             dir: dir.to_path_buf(),
             listed: listed.to_vec(),
-            loaded: (0..tocs.len()).map(|_| std::cell::OnceCell::new()).collect(),
+            loaded: (0..tocs.len())
+                .map(|_| std::cell::OnceCell::new())
+                .collect(),
             tocs,
             next: std::cell::Cell::new(0),
         })
@@ -659,10 +663,7 @@ impl PieceSet {
             if t.records.len() != n {
                 return Err(self.piece_error(
                     rank,
-                    format!(
-                        "it holds {} records, the checkpoint {n}",
-                        t.records.len()
-                    ),
+                    format!("it holds {} records, the checkpoint {n}", t.records.len()),
                 ));
             }
         }
@@ -733,7 +734,11 @@ fn read_toc(
         });
     }
     let h = HEADER_BYTES;
-    let found = (word(h, h + 4) as usize, word(h + 4, h + 8) as usize, word(h + 8, h + 16));
+    let found = (
+        word(h, h + 4) as usize,
+        word(h + 4, h + 8) as usize,
+        word(h + 8, h + 16),
+    );
     if found != place {
         return Err(CheckpointError::Piece {
             name: String::new(),
@@ -1238,7 +1243,8 @@ mod tests {
         assert_eq!(h[2], 10.0);
         assert!(h[0].is_nan() && h[4].is_nan());
         let err = |m: &str| Err(CheckpointError::Mismatch(m.into()));
-        let all = |name: &str, p: &[Vec<(Extent, Vec<Vec<f64>>)>]| run(&piece_set(name, p), &|_| true);
+        let all =
+            |name: &str, p: &[Vec<(Extent, Vec<Vec<f64>>)>]| run(&piece_set(name, p), &|_| true);
         assert_eq!(
             all("a", std::slice::from_ref(&a)),
             err("chunk 1 of a domain is in no piece")
@@ -1285,11 +1291,12 @@ mod tests {
                 lists,
             )]
         };
-        let run = |name: &str, p: &[Vec<(Extent, Vec<Vec<f64>>)>], needed: std::ops::Range<usize>| {
-            let set = piece_set(&format!("dofs-{name}"), p);
-            let mut s = State::zeros(5, 1e-6);
-            state_from_pieces(Some(&set), &mut s, needed).map(|()| (s, set.reads().1))
-        };
+        let run =
+            |name: &str, p: &[Vec<(Extent, Vec<Vec<f64>>)>], needed: std::ops::Range<usize>| {
+                let set = piece_set(&format!("dofs-{name}"), p);
+                let mut s = State::zeros(5, 1e-6);
+                state_from_pieces(Some(&set), &mut s, needed).map(|()| (s, set.reads().1))
+            };
         let (a, b) = (piece(0, &[1.0, 2.0]), piece(2, &[3.0, 4.0, 5.0]));
         let (s, read) = run("ab", &[a.clone(), b.clone()], 0..5).unwrap();
         assert_eq!(s.u, [1.0, 2.0, 3.0, 4.0, 5.0]);

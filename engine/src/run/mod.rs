@@ -508,14 +508,20 @@ pub fn restore_checkpoint(prep: &mut Prepared, path: &Path) -> Result<Restored, 
     let mut rec = Recorder::new(&*prep.stepper, scene.model.ndof(), &scene.monitors, false);
     let hashes = restart::section_hashes(&scene, &*prep.stepper, &prep.plan, &rec.columns);
     let mut health = Health::new(&scene.file.health);
-    restart::resume(path, &hashes, Some(&mut *prep.stepper), &mut health, &mut rec)
-        .map(|r| Restored {
-            step: r.step,
-            pieces: r.pieces.0,
-            pieces_read: r.pieces.1,
-            piece_bytes_read: r.pieces.2,
-        })
-        .map_err(|e| format!("checkpoint {}: {e}", path.display()))
+    restart::resume(
+        path,
+        &hashes,
+        Some(&mut *prep.stepper),
+        &mut health,
+        &mut rec,
+    )
+    .map(|r| Restored {
+        step: r.step,
+        pieces: r.pieces.0,
+        pieces_read: r.pieces.1,
+        piece_bytes_read: r.pieces.2,
+    })
+    .map_err(|e| format!("checkpoint {}: {e}", path.display()))
 }
 
 /// Run a prepared scene to its end or to its first failure, on `exec`'s threads.
