@@ -992,6 +992,9 @@ pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), Checkpoi
     Ok(())
 }
 
+/// Where [`from_pieces`] puts a chunk's values: `(chunk, its history, its tractions)`.
+type PutChunk<'a> = dyn FnMut(usize, &[f64], &[f64]) + 'a;
+
 /// One domain's facet state from the next record of the pieces: every chunk must be in
 /// exactly one piece's record. The record of each piece that holds a chunk `wanted` is read
 /// and must hold exactly its chunks' values (chunk `c` has `history_spans[c].len()` history
@@ -1001,7 +1004,7 @@ fn from_pieces(
     pieces: Option<&PieceSet>,
     history_spans: &[std::ops::Range<usize>],
     sigma_spans: &[std::ops::Range<usize>],
-    put: &mut dyn FnMut(usize, &[f64], &[f64]),
+    put: &mut PutChunk<'_>,
     wanted: &dyn Fn(usize) -> bool,
 ) -> Result<(), CheckpointError> {
     let bad = |m: String| Err(CheckpointError::Mismatch(m));
@@ -1173,9 +1176,12 @@ mod tests {
         assert_eq!(fnv1a(b"foobar"), 0x8594_4171_f739_67e8);
     }
 
+    /// A piece's records: what each holds and its lists of values.
+    type Records = Vec<(Extent, Vec<Vec<f64>>)>;
+
     /// Pieces written to a fresh folder (rank order: each `(chunks or DOFs, values)` record
     /// list), opened as a checkpoint of step 7 lists them.
-    fn piece_set(name: &str, pieces: &[Vec<(Extent, Vec<Vec<f64>>)>]) -> PieceSet {
+    fn piece_set(name: &str, pieces: &[Records]) -> PieceSet {
         let dir = std::env::temp_dir().join(format!("ldpm-pieces-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
@@ -1243,8 +1249,7 @@ mod tests {
         assert_eq!(h[2], 10.0);
         assert!(h[0].is_nan() && h[4].is_nan());
         let err = |m: &str| Err(CheckpointError::Mismatch(m.into()));
-        let all =
-            |name: &str, p: &[Vec<(Extent, Vec<Vec<f64>>)>]| run(&piece_set(name, p), &|_| true);
+        let all = |name: &str, p: &[Records]| run(&piece_set(name, p), &|_| true);
         assert_eq!(
             all("a", std::slice::from_ref(&a)),
             err("chunk 1 of a domain is in no piece")
@@ -1291,12 +1296,11 @@ mod tests {
                 lists,
             )]
         };
-        let run =
-            |name: &str, p: &[Vec<(Extent, Vec<Vec<f64>>)>], needed: std::ops::Range<usize>| {
-                let set = piece_set(&format!("dofs-{name}"), p);
-                let mut s = State::zeros(5, 1e-6);
-                state_from_pieces(Some(&set), &mut s, needed).map(|()| (s, set.reads().1))
-            };
+        let run = |name: &str, p: &[Records], needed: std::ops::Range<usize>| {
+            let set = piece_set(&format!("dofs-{name}"), p);
+            let mut s = State::zeros(5, 1e-6);
+            state_from_pieces(Some(&set), &mut s, needed).map(|()| (s, set.reads().1))
+        };
         let (a, b) = (piece(0, &[1.0, 2.0]), piece(2, &[3.0, 4.0, 5.0]));
         let (s, read) = run("ab", &[a.clone(), b.clone()], 0..5).unwrap();
         assert_eq!(s.u, [1.0, 2.0, 3.0, 4.0, 5.0]);
