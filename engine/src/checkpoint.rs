@@ -907,15 +907,17 @@ pub fn restore_state(
 
 /// Save the state a domain carries between steps: the material history of its facets, their
 /// tractions of the last force evaluation and the tets' volumetric strains (every tet's, at
-/// the displacement of the last force evaluation). In a distributed run each tet's ε_V is
-/// gathered from a rank that computes it ([`Domain::volumetric_strain_state`], a collective
-/// every rank joins: a rank computes only the tets its chunks read), and without a piece to
-/// write so is the facet state of every chunk from its owner ([`Domain::facet_state`]), so
-/// the bytes are those of one process.
+/// the displacement of the last force evaluation). In a distributed run without a piece to
+/// write, each tet's ε_V is gathered from a rank that computes it
+/// ([`Domain::volumetric_strain_state`], a collective every rank joins: a rank computes only
+/// the tets its chunks read) and so is the facet state of every chunk from its owner
+/// ([`Domain::facet_state`]), so the bytes are those of one process.
 ///
 /// With a piece to write ([`Writer::piece`], a distributed run's rank), the facet state goes
 /// to a record of it instead ([`Extent::Chunks`]), the chunks this rank owns only
-/// ([`Domain::owned_facet_state`]): no rank gathers another's facets (module docs, "Pieces").
+/// ([`Domain::owned_facet_state`]), with the ε_V of the tets their facets read (ascending; a
+/// tet that facets of two ranks' chunks read is in both pieces, with the same bits): no rank
+/// gathers another's facets or tets (module docs, "Pieces").
 pub fn save_domain(w: &mut Writer, d: &Domain) {
     if d.exchange().is_none() {
         // A domain without an exchange stores every chunk: its arrays are the whole domain's.
@@ -932,16 +934,22 @@ pub fn save_domain(w: &mut Writer, d: &Domain) {
         w.u64(nf as u64);
         let piece = w.piece.as_mut().expect("checked");
         let (chunks, history, sigma) = d.owned_facet_state();
+        let eps: Vec<f64> = d
+            .tets_of_chunks(&chunks)
+            .iter()
+            .map(|&t| d.eps_v[t as usize])
+            .collect();
         let values = piece.record(Extent::Chunks(chunks.iter().map(|&c| c as u64).collect()));
         values.f64s(&history);
         values.f64s(&sigma);
+        values.f64s(&eps);
     } else {
         let (history, sigma) = d.facet_state();
         w.u8(INLINE);
         w.f64s(&history);
         w.f64s(&sigma);
+        w.f64s(&d.volumetric_strain_state());
     }
-    w.f64s(&d.volumetric_strain_state());
 }
 
 /// Restore what [`save_domain`] wrote into `d` (built from the same model and plan). A facet
@@ -958,6 +966,7 @@ pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), Checkpoi
             r.f64s_into("facet history", &mut history)?;
             r.f64s_into("facet tractions", &mut sigma)?;
             d.set_facet_state(&history, &sigma);
+            r.f64s_into("tet volumetric strains", &mut d.eps_v)?;
         }
         IN_PIECES => {
             let (h, f) = (r.u64("the facet state")?, r.u64("the facet state")?);
@@ -968,19 +977,37 @@ pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), Checkpoi
             }
             let places = d.stored_places();
             let (history_spans, sigma_spans) = (d.chunk_history_spans(), d.chunk_sigma_spans());
-            let (history, sigma) = (&mut d.history, d.sigma.as_flattened_mut());
-            from_pieces(
-                r.pieces,
-                &history_spans,
-                &sigma_spans,
-                &mut |c, h, s| {
-                    if let Some((f, hs)) = &places[c] {
-                        history[hs.clone()].copy_from_slice(h);
-                        sigma[3 * f.start..3 * f.end].copy_from_slice(s);
-                    }
-                },
-                &|c| places[c].is_some(),
-            )?;
+            let mut eps = Vec::new();
+            {
+                let (history, sigma) = (&mut d.history, d.sigma.as_flattened_mut());
+                from_pieces(
+                    r.pieces,
+                    &history_spans,
+                    &sigma_spans,
+                    &mut |c, h, s| {
+                        if let Some((f, hs)) = &places[c] {
+                            history[hs.clone()].copy_from_slice(h);
+                            sigma[3 * f.start..3 * f.end].copy_from_slice(s);
+                        }
+                    },
+                    &|c| places[c].is_some(),
+                    &mut |chunks, e| eps.push((chunks.to_vec(), e)),
+                )?;
+            }
+            // ε_V of the tets each piece read holds (those its chunks' facets read).
+            for (chunks, e) in eps {
+                let tets = d.tets_of_chunks(&chunks);
+                if tets.len() != e.len() {
+                    return Err(CheckpointError::Mismatch(format!(
+                        "a piece holds {} volumetric strains for chunks whose facets read {} tets",
+                        e.len(),
+                        tets.len()
+                    )));
+                }
+                for (&t, v) in tets.iter().zip(e) {
+                    d.eps_v[t as usize] = v;
+                }
+            }
         }
         tag => {
             return Err(CheckpointError::Mismatch(format!(
@@ -988,7 +1015,6 @@ pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), Checkpoi
             )))
         }
     }
-    r.f64s_into("tet volumetric strains", &mut d.eps_v)?;
     Ok(())
 }
 
@@ -998,14 +1024,16 @@ type PutChunk<'a> = dyn FnMut(usize, &[f64], &[f64]) + 'a;
 /// One domain's facet state from the next record of the pieces: every chunk must be in
 /// exactly one piece's record. The record of each piece that holds a chunk `wanted` is read
 /// and must hold exactly its chunks' values (chunk `c` has `history_spans[c].len()` history
-/// values and `sigma_spans[c].len()` tractions); `put(c, history, tractions)` gets each of its
-/// chunks' values.
+/// values and `sigma_spans[c].len()` tractions), then the volumetric strains of the tets
+/// they read; `put(c, history, tractions)` gets each of its chunks' values, and
+/// `put_tets(its chunks, their tets' ε_V)` the record's strains.
 fn from_pieces(
     pieces: Option<&PieceSet>,
     history_spans: &[std::ops::Range<usize>],
     sigma_spans: &[std::ops::Range<usize>],
     put: &mut PutChunk<'_>,
     wanted: &dyn Fn(usize) -> bool,
+    put_tets: &mut dyn FnMut(&[usize], Vec<f64>),
 ) -> Result<(), CheckpointError> {
     let bad = |m: String| Err(CheckpointError::Mismatch(m));
     let Some(set) = pieces else {
@@ -1047,6 +1075,7 @@ fn from_pieces(
         let mut v = set.values(rank, k)?;
         let h = v.f64s("a piece's facet history")?;
         let s = v.f64s("a piece's facet tractions")?;
+        let e = v.f64s("a piece's tet volumetric strains")?;
         v.finish("a piece's facet state")?;
         let nh: usize = chunks.iter().map(|&c| history_spans[c].len()).sum();
         let ns: usize = chunks.iter().map(|&c| sigma_spans[c].len()).sum();
@@ -1064,6 +1093,7 @@ fn from_pieces(
             at_h += lh;
             at_s += ls;
         }
+        put_tets(chunks, e);
     }
     Ok(())
 }
@@ -1214,12 +1244,15 @@ mod tests {
         let s2 = [sig(2.0), sig(2.5)].concat();
         let s0 = [sig(0.0), sig(0.5)].concat();
         let s1 = sig(1.0).to_vec();
+        // Each record's third list: its tets' ε_V (here one value per chunk, 100 + chunk).
         let chunks = |c: &[u64], h: &[f64], s: &[f64]| {
-            vec![(Extent::Chunks(c.to_vec()), vec![h.to_vec(), s.to_vec()])]
+            let e = c.iter().map(|&c| 100.0 + c as f64).collect();
+            vec![(Extent::Chunks(c.to_vec()), vec![h.to_vec(), s.to_vec(), e])]
         };
         type Got = Result<(Vec<f64>, Vec<f64>, usize), CheckpointError>;
         let run = |set: &PieceSet, wanted: &dyn Fn(usize) -> bool| -> Got {
             let (mut h, mut s) = (vec![f64::NAN; 5], vec![f64::NAN; 15]);
+            let mut eps = Vec::new();
             from_pieces(
                 Some(set),
                 &hs,
@@ -1229,8 +1262,14 @@ mod tests {
                     s[ss[c].clone()].copy_from_slice(sv);
                 },
                 wanted,
-            )
-            .map(|()| (h, s, set.reads().1))
+                &mut |c, e| eps.push((c.to_vec(), e)),
+            )?;
+            // Each piece read hands its chunks' strains on.
+            for (c, e) in &eps {
+                let want: Vec<f64> = c.iter().map(|&c| 100.0 + c as f64).collect();
+                assert_eq!(e, &want);
+            }
+            Ok((h, s, set.reads().1)).inspect(|g| assert_eq!(g.2, eps.len()))
         };
         // Rank 0 holds chunks 2 and 0 (any order), rank 1 chunk 1.
         let a = chunks(
@@ -1272,7 +1311,7 @@ mod tests {
             err("the piece of rank 1 holds a kinematic state where the checkpoint has a facet state")
         );
         assert_eq!(
-            from_pieces(None, &hs, &ss, &mut |_, _, _| {}, &|_| true),
+            from_pieces(None, &hs, &ss, &mut |_, _, _| {}, &|_| true, &mut |_, _| {}),
             Err(CheckpointError::Mismatch(
                 "the facet state is in the ranks' pieces, and the checkpoint lists none".into()
             ))

@@ -916,6 +916,26 @@ impl Domain {
         self.store.at.iter().map(|&a| a != NOT_STORED).collect()
     }
 
+    /// The tets whose volumetric strain ε_V the facets of `chunks` read (ascending, each once;
+    /// none when the domain has no tets): what a rank's checkpoint piece holds of ε_V beside
+    /// those chunks' facet state ([`crate::checkpoint::save_domain`]).
+    pub(crate) fn tets_of_chunks(&self, chunks: &[usize]) -> Vec<u32> {
+        let nt = self.tets.len();
+        if nt == 0 {
+            return Vec::new();
+        }
+        let spans = self.chunk_facets();
+        let tets = self.facet_tets();
+        let mut out: Vec<u32> = chunks
+            .iter()
+            .flat_map(|&c| tets[spans[c].clone()].iter().copied())
+            .filter(|&t| t != NO_TET && (t as usize) < nt)
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
     /// Per chunk (chunk order): where this domain stores it — its facets in [`Domain::sigma`]
     /// and its values in [`Domain::history`] — or `None` for a chunk it does not store (a
     /// checkpoint's restore writes a chunk's state there: [`crate::checkpoint`]).
