@@ -876,7 +876,8 @@ fn a_bad_checkpoint_is_refused_on_every_rank_with_one_message() {
 /// A restart reads each piece at most once per rank, and only the pieces of the rank's share:
 /// from a 2-rank checkpoint (no rebalancing: the cut that wrote it), on 2 ranks each rank its
 /// own piece, on 3 ranks no rank both, on one process both; the restarted histories are the
-/// straight run's.
+/// straight run's. A piece damaged where only one rank reads it ends the job with that rank's
+/// message.
 #[test]
 fn a_restart_reads_the_pieces_of_its_share_once() {
     let dir = scratch("share-of-pieces");
@@ -930,6 +931,31 @@ fn a_restart_reads_the_pieces_of_its_share_once() {
             "restarted on {np}: history.csv differs from the straight run"
         );
     }
+    // A value damaged in rank 1's piece (its header and table of contents intact): only rank 1
+    // reads it, and the job ends on both ranks with rank 1's message, once, before any step.
+    let damaged = dir.join("damaged");
+    copy_folder(&first, &damaged);
+    let (name, len) = piece_files(&damaged)
+        .into_iter()
+        .find(|(n, _)| n.contains(".rank-1-of-2."))
+        .unwrap();
+    let path = damaged.join("checkpoint.pieces").join(&name);
+    let mut bytes = std::fs::read(&path).unwrap();
+    bytes[len as usize / 2] ^= 0x40;
+    std::fs::write(&path, &bytes).unwrap();
+    let ck = damaged.join("checkpoint.ldpmck");
+    let mut extra = vec!["--restart", ck.to_str().unwrap()];
+    extra.extend_from_slice(&fixed);
+    let a = args(&damaged, &extra);
+    let o = ranks(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>(), 1);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let want = format!(
+        "rank 1: status: Error — checkpoint {}: piece checkpoint.pieces/{name}: corrupted checkpoint: checksum ",
+        ck.display()
+    );
+    assert_eq!(stderr.matches(&want).count(), 1, "{stderr}");
+    assert_eq!(stderr.matches("status: ").count(), 1, "{stderr}");
+    assert!(!stderr.contains("pieces read per rank"), "{stderr}");
 }
 
 #[test]

@@ -299,6 +299,28 @@ impl Owners {
         assert_eq!(nanos.len(), self.len(), "a time per chunk");
         let current = self.current();
         let now = imbalance(&current, nanos, self.ranks);
+        // LDPM_REBALANCE_TRACE=1: where the measured time is (rank 0 prints it; README,
+        // "Distributed runs").
+        if self.rank == 0 && std::env::var_os("LDPM_REBALANCE_TRACE").is_some_and(|v| v == "1") {
+            let mut t = vec![0u64; self.ranks];
+            for (&o, &n) in current.iter().zip(nanos) {
+                t[o as usize] += n;
+            }
+            let k = self.order.len();
+            let dec: Vec<u64> = (0..10)
+                .map(|d| {
+                    self.order[d * k / 10..(d + 1) * k / 10]
+                        .iter()
+                        .map(|&c| nanos[c as usize])
+                        .sum::<u64>()
+                        / 1_000_000
+                })
+                .collect();
+            eprintln!(
+                "rebalance: chunk time since the last decision per rank {:?} ms, per tenth of the chunks along the Morton order {dec:?} ms",
+                t.iter().map(|x| x / 1_000_000).collect::<Vec<_>>()
+            );
+        }
         let new = if self.params.rotate {
             current
                 .iter()
