@@ -35,9 +35,9 @@
 //! computes the tet volumetric strains ε_V of only the tets its chunks' facets read
 //! (`Domain::needed_tets`): at a checkpoint each rank writes the history and tractions of the
 //! chunks it owns (and, owner-computes, the state of the particles it advances) to its own
-//! piece (`checkpoint.pieces/`, [`ldpm_engine::checkpoint`]), rank 0 the rest (each tet's ε_V
-//! gathered to it from the owner of the first chunk that reads it:
-//! [`ChunkExchange::gather_chunks`]) and the list of pieces. A restart on any number of ranks
+//! piece (`checkpoint.pieces/`, [`ldpm_engine::checkpoint`]) with the ε_V of the tets its
+//! chunks' facets read, rank 0 the rest (the integrator's own state, the ledger and counters)
+//! and the list of pieces: nothing is gathered to rank 0 for it. A restart on any number of ranks
 //! restores each rank after its domains are partitioned (`restore`): it reads every piece's
 //! table of contents, and the values of only the pieces that hold the chunks it keeps and the
 //! DOFs it advances, once (its own piece alone on the partition that wrote them). Snapshots
@@ -131,9 +131,10 @@ pub fn run(args: &RunArgs, reg: &Registry, exec: &Exec) -> Option<Result<(), Fai
     // Set-up work the ranks share (`Stepper::share_setup`) waits for `distribute`.
     ldpm_engine::integrator::set_shared_setup(true);
     let loaded = load(args, reg, exec, rank);
-    // Agree that every rank has loaded the scene (and checkpoint) before any enters a
-    // collective (the exchanges' communicators, the time loop): a failure on some ranks only
-    // (a file one of them cannot read) must not leave the others waiting.
+    // Agree that every rank has loaded the scene before any enters a collective (the
+    // exchanges' communicators, the time loop): a failure on some ranks only (a file one of
+    // them cannot read) must not leave the others waiting. (A restart's checkpoint is read
+    // once the domains are partitioned, and agreed on then: `restore`.)
     let mut failed = vec![0u8; size];
     world.all_gather_into(&u8::from(loaded.is_err()), &mut failed[..]);
     let r = match loaded {
@@ -230,7 +231,7 @@ fn cannot_run(args: &RunArgs, rank: usize, status: Status, message: String) -> F
     Failure::new(Verbatim(summary_text(&s)), 1)
 }
 
-/// Load and check the scene (and the checkpoint of a restart) on this rank; no collective.
+/// Load and check the scene on this rank; no collective.
 fn load(
     args: &RunArgs,
     reg: &Registry,
@@ -244,7 +245,7 @@ fn load(
 }
 
 /// A restart: each rank restores its share of the checkpoint into its partitioned domains —
-/// the pieces that hold the chunks it keeps and the DOFs it owns, each read once
+/// the pieces that hold the chunks it keeps and the DOFs it advances, each read once
 /// ([`run::restore_checkpoint`]) — and the ranks agree that every rank could before any
 /// steps (a collective: a checkpoint one rank cannot use must not leave the others waiting in
 /// an exchange). The run then reads only the rest of the main file ([`RunOptions::restored`]).
@@ -264,12 +265,29 @@ fn restore(
         Err(_) => [1.0, 0.0, 0.0],
     };
     let all = world_all_gather(world, &mine);
+    let failed: Vec<usize> = (0..size).filter(|&r| all[3 * r] != 0.0).collect();
     match got {
         Err(e) => Err(cannot_run(args, rank, Status::Error, e)),
-        Ok(_) if (0..size).any(|r| all[3 * r] != 0.0) => Err(Failure {
-            error: None,
-            code: 1,
-        }),
+        Ok(_) if !failed.is_empty() => {
+            // The failing ranks print their messages; rank 0, which writes the summary,
+            // says which they are.
+            if let Some(path) = args.summary.as_ref().filter(|_| rank == 0) {
+                let s = ldpm_engine::run::Summary::failed(
+                    &args.scene.display().to_string(),
+                    Status::Error,
+                    format!(
+                        "checkpoint {}: rank(s) {failed:?} could not restore their share of it (their messages are on standard error)",
+                        path.display()
+                    ),
+                );
+                let text = serde_json::to_string_pretty(&s).expect("summary serialises");
+                let _ = ldpm_engine::output::write_atomic(path, text.as_bytes());
+            }
+            Err(Failure {
+                error: None,
+                code: 1,
+            })
+        }
         Ok(r) => {
             if rank == 0 {
                 let read: Vec<usize> = (0..size).map(|q| all[3 * q + 1] as usize).collect();

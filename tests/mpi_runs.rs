@@ -870,9 +870,6 @@ fn a_bad_checkpoint_is_refused_on_every_rank_with_one_message() {
     assert_eq!(stderr.matches("status: ").count(), 1, "{stderr}");
 }
 
-/// A distributed checkpoint whose piece is missing, or is the piece of another checkpoint, is
-/// refused with its name and the reason, on one process and (once) on 2 ranks; the previous
-/// checkpoint's pieces are removed once the next main file is written.
 /// A restart reads each piece at most once per rank, and only the pieces of the rank's share:
 /// from a 2-rank checkpoint (no rebalancing: the cut that wrote it), on 2 ranks each rank its
 /// own piece, on 3 ranks no rank both, on one process both; the restarted histories are the
@@ -946,8 +943,17 @@ fn a_restart_reads_the_pieces_of_its_share_once() {
     let ck = damaged.join("checkpoint.ldpmck");
     let mut extra = vec!["--restart", ck.to_str().unwrap()];
     extra.extend_from_slice(&fixed);
+    let summary = dir.join("damaged.json");
+    extra.extend_from_slice(&["--summary", summary.to_str().unwrap()]);
     let a = args(&damaged, &extra);
     let o = ranks(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>(), 1);
+    // Rank 0, which read its own piece, writes the summary: which rank failed.
+    let json = std::fs::read_to_string(&summary).unwrap();
+    assert!(json.contains("\"status\": \"error\""), "{json}");
+    assert!(
+        json.contains("rank(s) [1] could not restore their share of it"),
+        "{json}"
+    );
     let stderr = String::from_utf8_lossy(&o.stderr);
     let want = format!(
         "rank 1: status: Error — checkpoint {}: piece checkpoint.pieces/{name}: corrupted checkpoint: checksum ",
@@ -958,6 +964,65 @@ fn a_restart_reads_the_pieces_of_its_share_once() {
     assert!(!stderr.contains("pieces read per rank"), "{stderr}");
 }
 
+/// A restart from the checkpoint of a run's last step takes no step; its summary's energies
+/// are still the straight run's (each rank restored only what it advances, so the state is
+/// gathered before the summary's stored energy is computed).
+#[test]
+fn a_restart_at_the_last_step_reports_the_straight_runs_energies() {
+    let dir = scratch("restart-at-the-end");
+    let scene = dir.join("every.ron");
+    let body = std::fs::read_to_string(data("prism-crack-cd.ron"))
+        .unwrap()
+        .replace("history_every:", "checkpoint_every: 250, history_every:");
+    assert!(body.contains("checkpoint_every: 250"), "{body}");
+    std::fs::write(&scene, body).unwrap();
+    let scene = scene.to_str().unwrap();
+    let energies = |summary: &Path| {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
+        v["energies"].to_string()
+    };
+    let (straight, two) = (dir.join("straight"), dir.join("two"));
+    let (s1, s2) = (dir.join("straight.json"), dir.join("restarted.json"));
+    let out = |p: &Path| p.to_str().unwrap().to_string();
+    single(
+        &[
+            "run",
+            scene,
+            "--out",
+            &out(&straight),
+            "--summary",
+            &out(&s1),
+        ],
+        0,
+    );
+    ranks(2, &["run", scene, "--out", &out(&two)], 0);
+    let ck = two.join("checkpoint.ldpmck");
+    let o = ranks(
+        2,
+        &[
+            "run",
+            scene,
+            "--out",
+            &out(&two),
+            "--restart",
+            &out(&ck),
+            "--summary",
+            &out(&s2),
+        ],
+        0,
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("distributed: restart from step 600:"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(energies(&s2), energies(&s1));
+}
+
+/// A distributed checkpoint whose piece is missing, or is the piece of another checkpoint, is
+/// refused with its name and the reason, on one process and (once) on 2 ranks; the previous
+/// checkpoint's pieces are removed once the next main file is written.
 #[test]
 fn a_missing_or_foreign_piece_is_refused_with_its_name() {
     let dir = scratch("bad-pieces");

@@ -39,18 +39,21 @@
 //! # Pieces (distributed runs)
 //!
 //! A domain's facet state (the material history and tractions of every facet: nearly all of a
-//! checkpoint) is written either inline (tag [`INLINE`], then the two lists) or, in a
-//! distributed run, in the ranks' **pieces** (tag [`IN_PIECES`], then the lengths of the whole
-//! domain's history and facets, u64 each): each rank writes the state of the chunks it owns to
+//! checkpoint) is written either inline (tag [`INLINE`], then three lists: history,
+//! tractions, every tet's ε_V) or, in a distributed run, in the ranks' **pieces** (tag
+//! [`IN_PIECES`], then the lengths of the whole domain's history and facets, u64 each): each
+//! rank writes the state of the chunks it owns, with the ε_V of the tets their facets read, to
 //! its own file, `checkpoint.pieces/step-S.rank-R-of-N.SUM.ldpmck` beside the main file
 //! ([`piece_name`]: SUM the checksum of its payload), and no
 //! rank gathers the facet state of another. So, under owner-computes, is a part's kinematic
 //! state ([`save_state`]: tag [`IN_PIECES`] and the number of DOFs (u64) in the main file; u,
-//! v, a, du, f_int, f_ext and the reactions of its owned DOFs in the pieces). A piece has the header
+//! v, a, du, f_int, f_ext and the reactions of the DOFs each rank advances in the pieces: its
+//! owned DOFs and the tail of its last DOF chunk, which the next rank writes too). A piece has the header
 //! above; its payload is the rank (u32), the number of ranks (u32), the macro step (u64), then
 //! the values of each record saved with tag [`IN_PIECES`], in the order of the main file (for
-//! a domain's facet state its chunks' history and tractions values, chunk after chunk: two
-//! lists of f64; for a kinematic state the seven lists of its owned DOFs), then its **table of
+//! a domain's facet state its chunks' history and tractions values, chunk after chunk, and the
+//! ε_V of the tets their facets read, ascending: three lists of f64; for a kinematic state the
+//! seven lists of the DOFs it advances), then its **table of
 //! contents**: the number of records (u32), per record what it holds ([`Extent`]: tag u8 0,
 //! the count (u64) and indices (u64 each, domain chunk order) of its chunks; or tag u8 1, its
 //! first DOF and its number of DOFs, u64 each) and the offset of its values in the payload
@@ -58,7 +61,7 @@
 //!
 //! A restart opens every piece the main file lists by its header and table of contents alone
 //! ([`PieceSet::open`]: a few bytes per chunk, checked against the list's rank, ranks, step and
-//! checksum), checks that the pieces cover every chunk and every DOF exactly once, and reads
+//! checksum), checks that the pieces cover every chunk exactly once and every DOF, and reads
 //! the values of a piece only when one of its records holds a chunk the domain being restored
 //! stores or a DOF it needs — then all of the piece, once, checked against its checksum. So a
 //! rank of a distributed run, restored after its domains are partitioned, reads the pieces of
@@ -228,7 +231,7 @@ pub struct Writer {
     pub buf: Vec<u8>,
     /// A rank's piece of a distributed checkpoint, when it writes one: [`save_domain`] then
     /// writes the facet state of the rank's chunks to a record of it, and [`save_state`]
-    /// (owner-computes) the kinematic state of its owned DOFs (module docs, "Pieces").
+    /// (owner-computes) the kinematic state of the DOFs it advances (module docs, "Pieces").
     pub piece: Option<Box<PieceWriter>>,
 }
 
@@ -454,7 +457,8 @@ pub fn payload_of(mut bytes: Vec<u8>) -> Result<Vec<u8>, CheckpointError> {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Extent {
     /// A domain's facet state: these chunks (domain chunk order), their history then their
-    /// tractions (two lists of f64, chunk after chunk).
+    /// tractions (chunk after chunk), and the ε_V of the tets their facets read (ascending):
+    /// three lists of f64.
     Chunks(Vec<u64>),
     /// A part's kinematic state: the DOFs `start..start + len`, seven lists of `len` f64 (u,
     /// v, a, du, f_int, f_ext, reactions).
@@ -629,6 +633,14 @@ impl PieceSet {
     /// A reader of the values of record `k` of piece `rank`, its payload read (once) and
     /// checked against its checksum.
     fn values(&self, rank: usize, k: usize) -> Result<Reader<'_>, CheckpointError> {
+        let payload = self.load(rank)?;
+        let at = self.tocs[rank].records[k].1.clone();
+        Ok(Reader::new(&payload[at]))
+    }
+
+    /// The payload of piece `rank`, read (once) and checked against its checksum and the
+    /// table of contents read when the set was opened.
+    fn load(&self, rank: usize) -> Result<&[u8], CheckpointError> {
         let cell = &self.loaded[rank];
         let payload = match cell.get() {
             Some(p) => p,
@@ -641,7 +653,8 @@ impl PieceSet {
                     return Err(self.piece_error(rank, other_checkpoint(found, *sum)));
                 }
                 // The table read first must be this payload's.
-                let toc = parse_toc(&p, p.len() as u64)?;
+                let toc = parse_toc(&p, p.len() as u64)
+                    .map_err(|e| self.piece_error(rank, e.to_string()))?;
                 if toc.records != self.tocs[rank].records {
                     return Err(self.piece_error(
                         rank,
@@ -652,8 +665,7 @@ impl PieceSet {
                 cell.get().expect("just set")
             }
         };
-        let at = self.tocs[rank].records[k].1.clone();
-        Ok(Reader::new(&payload[at]))
+        Ok(payload)
     }
 
     /// Fail unless every piece holds exactly the records restored.
@@ -661,13 +673,26 @@ impl PieceSet {
         let n = self.next.get();
         for (rank, t) in self.tocs.iter().enumerate() {
             if t.records.len() != n {
-                return Err(self.piece_error(
+                return Err(self.blame(self.piece_error(
                     rank,
                     format!("it holds {} records, the checkpoint {n}", t.records.len()),
-                ));
+                )));
             }
         }
         Ok(())
+    }
+
+    /// `e`, a refusal found in the pieces' headers or tables of contents (read before their
+    /// checksums are checked) — or, when a piece fails its checksum, that: a damaged table
+    /// says it is damaged, not that the checkpoint does not fit. Reads every piece not yet
+    /// read (on the way to a refusal only).
+    fn blame(&self, e: CheckpointError) -> CheckpointError {
+        for rank in 0..self.listed.len() {
+            if let Err(damaged) = self.load(rank) {
+                return damaged;
+            }
+        }
+        e
     }
 
     fn piece_error(&self, rank: usize, why: String) -> CheckpointError {
@@ -858,7 +883,7 @@ pub fn save_state(w: &mut Writer, s: &State, advanced: Option<std::ops::Range<us
 }
 
 /// Restore what [`save_state`] wrote into `s` (of the same size). A state in pieces
-/// ([`Reader::with_pieces`]) must cover every DOF exactly once; only the values of the DOFs
+/// ([`Reader::with_pieces`]) must cover every DOF (at least once); only the values of the DOFs
 /// `needed` are read (the pieces that hold none of them are not), the others are left as they
 /// are.
 pub fn restore_state(
@@ -954,7 +979,7 @@ pub fn save_domain(w: &mut Writer, d: &Domain) {
 
 /// Restore what [`save_domain`] wrote into `d` (built from the same model and plan). A facet
 /// state in pieces ([`Reader::with_pieces`]) is read from the pieces that hold a chunk `d`
-/// stores ([`Domain::stored_chunks`]), straight into its stored arrays.
+/// stores ([`Domain::stored_places`]), straight into its stored arrays.
 pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), CheckpointError> {
     let (nh, nf) = d.facet_state_len();
     match r.u8("the facet state")? {
@@ -991,15 +1016,15 @@ pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), Checkpoi
                         }
                     },
                     &|c| places[c].is_some(),
-                    &mut |chunks, e| eps.push((chunks.to_vec(), e)),
+                    &mut |rank, chunks, e| eps.push((rank, chunks.to_vec(), e)),
                 )?;
             }
             // ε_V of the tets each piece read holds (those its chunks' facets read).
-            for (chunks, e) in eps {
+            for (rank, chunks, e) in eps {
                 let tets = d.tets_of_chunks(&chunks);
                 if tets.len() != e.len() {
                     return Err(CheckpointError::Mismatch(format!(
-                        "a piece holds {} volumetric strains for chunks whose facets read {} tets",
+                        "the piece of rank {rank} holds {} volumetric strains for chunks whose facets read {} tets",
                         e.len(),
                         tets.len()
                     )));
@@ -1026,14 +1051,14 @@ type PutChunk<'a> = dyn FnMut(usize, &[f64], &[f64]) + 'a;
 /// and must hold exactly its chunks' values (chunk `c` has `history_spans[c].len()` history
 /// values and `sigma_spans[c].len()` tractions), then the volumetric strains of the tets
 /// they read; `put(c, history, tractions)` gets each of its chunks' values, and
-/// `put_tets(its chunks, their tets' ε_V)` the record's strains.
+/// `put_tets(the piece's rank, its chunks, their tets' ε_V)` the record's strains.
 fn from_pieces(
     pieces: Option<&PieceSet>,
     history_spans: &[std::ops::Range<usize>],
     sigma_spans: &[std::ops::Range<usize>],
     put: &mut PutChunk<'_>,
     wanted: &dyn Fn(usize) -> bool,
-    put_tets: &mut dyn FnMut(&[usize], Vec<f64>),
+    put_tets: &mut dyn FnMut(usize, &[usize], Vec<f64>),
 ) -> Result<(), CheckpointError> {
     let bad = |m: String| Err(CheckpointError::Mismatch(m));
     let Some(set) = pieces else {
@@ -1041,7 +1066,8 @@ fn from_pieces(
             "the facet state is in the ranks' pieces, and the checkpoint lists none".into(),
         );
     };
-    let (k, extents) = set.next_record("facet state")?;
+    let bad = |m: String| Err(set.blame(CheckpointError::Mismatch(m)));
+    let (k, extents) = set.next_record("facet state").map_err(|e| set.blame(e))?;
     let n = history_spans.len();
     let mut seen = vec![false; n];
     let mut chunks_of = Vec::with_capacity(extents.len());
@@ -1093,7 +1119,7 @@ fn from_pieces(
             at_h += lh;
             at_s += ls;
         }
-        put_tets(chunks, e);
+        put_tets(rank, chunks, e);
     }
     Ok(())
 }
@@ -1114,7 +1140,10 @@ fn state_from_pieces(
             "the kinematic state is in the ranks' pieces, and the checkpoint lists none".into(),
         );
     };
-    let (k, extents) = set.next_record("kinematic state")?;
+    let bad = |m: String| Err(set.blame(CheckpointError::Mismatch(m)));
+    let (k, extents) = set
+        .next_record("kinematic state")
+        .map_err(|e| set.blame(e))?;
     let n = s.u.len();
     let mut seen = vec![false; n];
     let mut spans = Vec::with_capacity(extents.len());
@@ -1262,7 +1291,7 @@ mod tests {
                     s[ss[c].clone()].copy_from_slice(sv);
                 },
                 wanted,
-                &mut |c, e| eps.push((c.to_vec(), e)),
+                &mut |_, c, e| eps.push((c.to_vec(), e)),
             )?;
             // Each piece read hands its chunks' strains on.
             for (c, e) in &eps {
@@ -1287,6 +1316,22 @@ mod tests {
         assert_eq!(read, 1);
         assert_eq!(h[2], 10.0);
         assert!(h[0].is_nan() && h[4].is_nan());
+        // A damaged table (rank 1's chunk 1 turned into chunk 0, its checksum unchanged): the
+        // refusal says the piece is damaged, not that chunk 0 is in two pieces.
+        let set = piece_set("damaged-toc", &[a.clone(), b.clone()]);
+        let p1 = set.dir.join("p1");
+        let mut bytes = std::fs::read(&p1).unwrap();
+        let at = bytes.len() - 24;
+        bytes[at..at + 8].copy_from_slice(&0u64.to_le_bytes());
+        std::fs::write(&p1, &bytes).unwrap();
+        let set = PieceSet::open(&set.dir, &set.listed, 7).unwrap();
+        match run(&set, &|_| true) {
+            Err(CheckpointError::Piece { name, why }) => {
+                assert_eq!(name, "p1");
+                assert!(why.starts_with("corrupted checkpoint: checksum "), "{why}");
+            }
+            other => panic!("{other:?}"),
+        }
         let err = |m: &str| Err(CheckpointError::Mismatch(m.into()));
         let all = |name: &str, p: &[Records]| run(&piece_set(name, p), &|_| true);
         assert_eq!(
@@ -1311,7 +1356,14 @@ mod tests {
             err("the piece of rank 1 holds a kinematic state where the checkpoint has a facet state")
         );
         assert_eq!(
-            from_pieces(None, &hs, &ss, &mut |_, _, _| {}, &|_| true, &mut |_, _| {}),
+            from_pieces(
+                None,
+                &hs,
+                &ss,
+                &mut |_, _, _| {},
+                &|_| true,
+                &mut |_, _, _| {}
+            ),
             Err(CheckpointError::Mismatch(
                 "the facet state is in the ranks' pieces, and the checkpoint lists none".into()
             ))

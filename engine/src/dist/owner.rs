@@ -22,8 +22,8 @@
 //!
 //! The state of the particles a rank neither owns nor advances is stale on it; the run loop
 //! gathers the state ([`crate::model::Domain::gather_state`]) before it records (the
-//! monitors' DOFs) or writes a snapshot (the whole state); a checkpoint's pieces hold each
-//! rank's owned DOFs ([`crate::checkpoint`]). What a rank sends per step is its halo: the u of its
+//! monitors' DOFs) or writes a snapshot (the whole state); a checkpoint's pieces hold the DOFs
+//! each rank advances ([`crate::checkpoint`]). What a rank sends per step is its halo: the u of its
 //! particles its neighbours' facets touch, and the slot forces of its chunks on their
 //! particles — a surface, not the whole model.
 

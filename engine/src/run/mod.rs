@@ -871,6 +871,13 @@ fn drive(prep: Prepared, opts: &RunOptions) -> Summary {
         output_failed(opts, &stopped);
         progress.tick(step, t);
     }
+    if cause.is_none() && opts.restored && step == start {
+        // A distributed restart that took no step (its checkpoint is of the run's last
+        // step): each rank restored only what it advances, so its halo is not current for
+        // the summary's stored energy; the whole state, as at a stop (a collective every
+        // rank reaches alike).
+        stepper.gather_state(Gather::Everywhere);
+    }
     if let Some(name) = cause {
         // The state reached, whole (the loop stopped before a step that would gather it).
         stepper.gather_state(Gather::Everywhere);
