@@ -1045,6 +1045,8 @@ pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), Checkpoi
 
 /// Where [`from_pieces`] puts a chunk's values: `(chunk, its history, its tractions)`.
 type PutChunk<'a> = dyn FnMut(usize, &[f64], &[f64]) + 'a;
+/// Where [`from_pieces`] puts a piece's tet strains: `(its rank, its chunks, their tets' ε_V)`.
+type PutTets<'a> = dyn FnMut(usize, &[usize], Vec<f64>) + 'a;
 
 /// One domain's facet state from the next record of the pieces: every chunk must be in
 /// exactly one piece's record. The record of each piece that holds a chunk `wanted` is read
@@ -1058,7 +1060,7 @@ fn from_pieces(
     sigma_spans: &[std::ops::Range<usize>],
     put: &mut PutChunk<'_>,
     wanted: &dyn Fn(usize) -> bool,
-    put_tets: &mut dyn FnMut(usize, &[usize], Vec<f64>),
+    put_tets: &mut PutTets<'_>,
 ) -> Result<(), CheckpointError> {
     let bad = |m: String| Err(CheckpointError::Mismatch(m));
     let Some(set) = pieces else {
