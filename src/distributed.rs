@@ -139,10 +139,14 @@ pub fn run(args: &RunArgs, reg: &Registry, exec: &Exec) -> Option<Result<(), Fai
     world.all_gather_into(&u8::from(loaded.is_err()), &mut failed[..]);
     let r = match loaded {
         Err(f) => Err(f),
-        Ok(_) if failed.contains(&1) => Err(Failure {
-            error: None,
-            code: 1,
-        }),
+        Ok(_) if failed.contains(&1) => {
+            let ranks: Vec<usize> = (0..size).filter(|&r| failed[r] == 1).collect();
+            Err(others_failed(
+                args,
+                rank,
+                &format!("rank(s) {ranks:?} could not load the scene"),
+            ))
+        }
         Ok((prep, signal)) => {
             let mut ready = distribute(prep, args.rebalance_every, signal, &world, rank, size);
             restore(args, &mut ready, &world, rank, size)
@@ -220,6 +224,26 @@ struct Ready {
     pieces: Arc<run::Pieces>,
 }
 
+/// The failure of a rank that could go on while other ranks could not (they print their own
+/// messages): rank 0, which writes the `--summary` file, writes one with status `error` and
+/// `what` failed, so the file does not miss (or keep a stale run's) when rank 0 itself was
+/// fine.
+fn others_failed(args: &RunArgs, rank: usize, what: &str) -> Failure {
+    if let Some(path) = args.summary.as_ref().filter(|_| rank == 0) {
+        let s = ldpm_engine::run::Summary::failed(
+            &args.scene.display().to_string(),
+            Status::Error,
+            format!("{what} (their messages are on standard error)"),
+        );
+        let text = serde_json::to_string_pretty(&s).expect("summary serialises");
+        let _ = ldpm_engine::output::write_atomic(path, text.as_bytes());
+    }
+    Failure {
+        error: None,
+        code: 1,
+    }
+}
+
 /// What a single process says and writes (its summary text, and the `--summary` file on rank
 /// 0) for a scene or checkpoint it cannot run: the failure of every rank alike.
 fn cannot_run(args: &RunArgs, rank: usize, status: Status, message: String) -> Failure {
@@ -268,26 +292,14 @@ fn restore(
     let failed: Vec<usize> = (0..size).filter(|&r| all[3 * r] != 0.0).collect();
     match got {
         Err(e) => Err(cannot_run(args, rank, Status::Error, e)),
-        Ok(_) if !failed.is_empty() => {
-            // The failing ranks print their messages; rank 0, which writes the summary,
-            // says which they are.
-            if let Some(path) = args.summary.as_ref().filter(|_| rank == 0) {
-                let s = ldpm_engine::run::Summary::failed(
-                    &args.scene.display().to_string(),
-                    Status::Error,
-                    format!(
-                        "checkpoint {}: rank(s) {failed:?} could not restore their share of it (their messages are on standard error)",
-                        path.display()
-                    ),
-                );
-                let text = serde_json::to_string_pretty(&s).expect("summary serialises");
-                let _ = ldpm_engine::output::write_atomic(path, text.as_bytes());
-            }
-            Err(Failure {
-                error: None,
-                code: 1,
-            })
-        }
+        Ok(_) if !failed.is_empty() => Err(others_failed(
+            args,
+            rank,
+            &format!(
+                "checkpoint {}: rank(s) {failed:?} could not restore their share of it",
+                path.display()
+            ),
+        )),
         Ok(r) => {
             if rank == 0 {
                 let read: Vec<usize> = (0..size).map(|q| all[3 * q + 1] as usize).collect();

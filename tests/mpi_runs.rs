@@ -1165,6 +1165,44 @@ fn within(mut c: Command, timeout: Duration) -> Output {
     child.wait_with_output().unwrap()
 }
 
+/// A scene file only rank 1 cannot read (rank 0's is good): the job ends with exit 1 and rank
+/// 1's single-process text once, and rank 0's `--summary` says which rank could not load it.
+#[test]
+fn a_scene_unreadable_on_one_rank_only_ends_the_job_and_the_summary_names_it() {
+    let dir = scratch("bad-scene-one-rank");
+    let scene = data("prism-crack-cd.ron");
+    let summary = dir.join("summary.json");
+    let missing = dir.join("no-such-scene.ron");
+    let out = dir.join("o");
+    let (out, summary_s) = (out.to_str().unwrap(), summary.to_str().unwrap());
+    let a = [
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out,
+        "--summary",
+        summary_s,
+    ];
+    let b = ["run", missing.to_str().unwrap(), "--out", out];
+    let o = two_programs(&a, &b, Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        stderr.matches("rank 1: status: Error — ").count(),
+        1,
+        "{stderr}"
+    );
+    assert!(stderr.contains("cannot read scene file"), "{stderr}");
+    let json = std::fs::read_to_string(&summary).unwrap();
+    assert!(json.contains("\"status\": \"error\""), "{json}");
+    assert!(
+        json.contains(
+            "rank(s) [1] could not load the scene (their messages are on standard error)"
+        ),
+        "{json}"
+    );
+}
+
 /// A restart whose checkpoint only rank 1 cannot read (rank 0's is good): the job ends (no
 /// rank waits for the other in a collective) with exit 1 and rank 1's single-process text,
 /// once.
