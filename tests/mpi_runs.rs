@@ -1461,7 +1461,8 @@ fn max_imbalance(stderr: &str) -> f64 {
 /// lower half Elastic (a cheaper law per facet; the partition balances facets, so the rank with
 /// more Polymer has more work) on 2 ranks, deciding every 2 macro steps: rank 0 reports a
 /// measured imbalance above 20 % and at least one new cut, and history.csv is the
-/// single-process file.
+/// single-process file; `LDPM_REBALANCE_TRACE=1` prints each decision's times, whose largest
+/// imbalance is the one reported.
 #[test]
 fn a_measured_imbalance_between_two_laws_is_cut_away_with_the_single_process_history() {
     let dir = scratch("measured-cut");
@@ -1475,10 +1476,36 @@ fn a_measured_imbalance_between_two_laws_is_cut_away_with_the_single_process_his
     single(&["run", arg, "--out", one.to_str().unwrap()], 0);
     let out = dir.join("np2");
     let o = out.to_str().unwrap();
-    let run = ranks(2, &["run", arg, "--out", o, "--rebalance-every", "2"], 0);
+    // LDPM_REBALANCE_TRACE=1: rank 0's line per decision, per rank and per tenth of the
+    // chunks; the largest imbalance of its per-rank times is the one rank 0 reports.
+    let run = mpirun(2, &["run", arg, "--out", o, "--rebalance-every", "2"])
+        .env("LDPM_REBALANCE_TRACE", "1")
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(0), "{}", text(&run));
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert!(max_imbalance(&stderr) > 20.0, "{stderr}");
     assert!(new_cuts(&stderr) >= 1, "{stderr}");
+    let head = "rebalance: chunk time since the last decision per rank [";
+    let mut traced = 0.0f64;
+    let mut lines = 0;
+    for line in stderr.lines().filter(|l| l.starts_with(head)) {
+        let list = |s: &str| -> Vec<f64> { s.split(", ").map(|x| x.parse().unwrap()).collect() };
+        let (ranks_ms, rest) = line[head.len()..]
+            .split_once("] ms, per tenth of the chunks along the Morton order [")
+            .unwrap();
+        let (per_rank, tenths) = (list(ranks_ms), list(rest.strip_suffix("] ms").unwrap()));
+        assert_eq!((per_rank.len(), tenths.len()), (2, 10), "{line}");
+        let total: f64 = per_rank.iter().sum();
+        assert!((tenths.iter().sum::<f64>() - total).abs() < 0.02, "{line}");
+        traced = traced.max(100.0 * (per_rank[0].max(per_rank[1]) * 2.0 / total - 1.0));
+        lines += 1;
+    }
+    assert!(lines >= 2, "{stderr}");
+    assert!(
+        (traced - max_imbalance(&stderr)).abs() < 0.5,
+        "traced {traced} %: {stderr}"
+    );
     let h = std::fs::read_to_string(out.join("history.csv")).unwrap();
     assert!(
         h == std::fs::read_to_string(one.join("history.csv")).unwrap(),

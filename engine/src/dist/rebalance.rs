@@ -307,18 +307,20 @@ impl Owners {
                 t[o as usize] += n;
             }
             let k = self.order.len();
-            let dec: Vec<u64> = (0..10)
+            let ms = |n: u64| format!("{:.3}", n as f64 / 1e6);
+            let tenths: Vec<String> = (0..10)
                 .map(|d| {
-                    self.order[d * k / 10..(d + 1) * k / 10]
+                    ms(self.order[d * k / 10..(d + 1) * k / 10]
                         .iter()
                         .map(|&c| nanos[c as usize])
-                        .sum::<u64>()
-                        / 1_000_000
+                        .sum())
                 })
                 .collect();
+            let per_rank: Vec<String> = t.iter().map(|&n| ms(n)).collect();
             eprintln!(
-                "rebalance: chunk time since the last decision per rank {:?} ms, per tenth of the chunks along the Morton order {dec:?} ms",
-                t.iter().map(|x| x / 1_000_000).collect::<Vec<_>>()
+                "rebalance: chunk time since the last decision per rank [{}] ms, per tenth of the chunks along the Morton order [{}] ms",
+                per_rank.join(", "),
+                tenths.join(", ")
             );
         }
         let new = if self.params.rotate {
