@@ -229,29 +229,38 @@ struct Ready {
 /// `what` failed, so the file does not miss (or keep a stale run's) when rank 0 itself was
 /// fine.
 fn others_failed(args: &RunArgs, rank: usize, what: &str) -> Failure {
-    if let Some(path) = args.summary.as_ref().filter(|_| rank == 0) {
-        let s = ldpm_engine::run::Summary::failed(
-            &args.scene.display().to_string(),
-            Status::Error,
-            format!("{what} (their messages are on standard error)"),
-        );
-        let text = serde_json::to_string_pretty(&s).expect("summary serialises");
-        let _ = ldpm_engine::output::write_atomic(path, text.as_bytes());
-    }
+    failed_summary(
+        args,
+        rank,
+        Status::Error,
+        format!("{what} (their messages are on standard error)"),
+    );
     Failure {
         error: None,
         code: 1,
     }
 }
 
-/// What a single process says and writes (its summary text, and the `--summary` file on rank
-/// 0) for a scene or checkpoint it cannot run: the failure of every rank alike.
-fn cannot_run(args: &RunArgs, rank: usize, status: Status, message: String) -> Failure {
+/// The summary of a run that fails before its first step, written to the `--summary` file
+/// on rank 0 (the rank that writes it).
+fn failed_summary(
+    args: &RunArgs,
+    rank: usize,
+    status: Status,
+    message: String,
+) -> ldpm_engine::run::Summary {
     let s = ldpm_engine::run::Summary::failed(&args.scene.display().to_string(), status, message);
     if let Some(path) = args.summary.as_ref().filter(|_| rank == 0) {
         let text = serde_json::to_string_pretty(&s).expect("summary serialises");
         let _ = ldpm_engine::output::write_atomic(path, text.as_bytes());
     }
+    s
+}
+
+/// What a single process says and writes (its summary text, and the `--summary` file on rank
+/// 0) for a scene or checkpoint it cannot run: the failure of every rank alike.
+fn cannot_run(args: &RunArgs, rank: usize, status: Status, message: String) -> Failure {
+    let s = failed_summary(args, rank, status, message);
     Failure::new(Verbatim(summary_text(&s)), 1)
 }
 
@@ -285,7 +294,7 @@ fn restore(
     };
     let got = run::restore_checkpoint(&mut ready.prep, path);
     let mine = match &got {
-        Ok(r) => [0.0, r.pieces_read as f64, r.piece_bytes_read as f64],
+        Ok(r) => [0.0, r.pieces.read as f64, r.pieces.bytes as f64],
         Err(_) => [1.0, 0.0, 0.0],
     };
     let all = world_all_gather(world, &mine);
@@ -309,7 +318,7 @@ fn restore(
                 eprintln!(
                     "distributed: restart from step {}: pieces read per rank {read:?} of the checkpoint's {} ({} MB)",
                     r.step,
-                    r.pieces,
+                    r.pieces.listed,
                     mb.join(", ")
                 );
             }

@@ -56,6 +56,24 @@ fn mpirun(np: usize, args: &[&str]) -> Command {
     c
 }
 
+/// A scene edit: a checkpoint every 250 macro steps.
+const CHECKPOINT_EVERY_250: (&str, &str) =
+    ("history_every:", "checkpoint_every: 250, history_every:");
+/// A scene edit: three snapshots.
+const SNAPSHOTS_3: (&str, &str) = ("history_every: 10", "history_every: 10, snapshots: 3");
+
+/// The scene `data(name)` with each `(from, to)` of `edits` made (each `from` must be in it),
+/// written to `path`; returns `path`.
+fn variant(name: &str, edits: &[(&str, &str)], path: PathBuf) -> PathBuf {
+    let mut text = std::fs::read_to_string(data(name)).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{name} has no {from:?}");
+        text = text.replace(from, to);
+    }
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 fn text(o: &Output) -> String {
     format!(
         "status {:?}\nstdout:\n{}\nstderr:\n{}",
@@ -308,12 +326,7 @@ fn pieces_read(stderr: &str, step: u64) -> Vec<usize> {
 ///   process, ends with the history.csv of the straight single-process run, byte for byte.
 fn checkpoints_and_restarts_are_the_single_process_ones(scene: &str) {
     let dir = scratch(&format!("ck-{scene}"));
-    let every = dir.join("every.ron");
-    let text = std::fs::read_to_string(data(scene))
-        .unwrap()
-        .replace("history_every:", "checkpoint_every: 250, history_every:");
-    assert!(text.contains("checkpoint_every: 250"), "{text}");
-    std::fs::write(&every, text).unwrap();
+    let every = variant(scene, &[CHECKPOINT_EVERY_250], dir.join("every.ron"));
     let ck = |out: &Path| std::fs::read(out.join("checkpoint.ldpmck")).unwrap();
     let run = |np: usize, scene: &Path, out: &Path, extra: &[&str], code: i32| {
         let mut a = vec![
@@ -449,13 +462,14 @@ fn polymer_prism_gravouil_combescure_checkpoints_and_restarts_on_n_ranks() {
 
 /// A long run of the prism (to be stopped): the cracking prism for 20 000 steps.
 fn long_prism(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string(data("prism-crack-cd.ron"))
-        .unwrap()
-        .replace("duration: 1.8e-4,", "duration: 6e-3,")
-        .replace("history_every: 10", "history_every: 20");
-    let p = dir.join("long.ron");
-    std::fs::write(&p, text).unwrap();
-    p
+    variant(
+        "prism-crack-cd.ron",
+        &[
+            ("duration: 1.8e-4,", "duration: 6e-3,"),
+            ("history_every: 10", "history_every: 20"),
+        ],
+        dir.join("long.ron"),
+    )
 }
 
 /// The ldpm processes started by `mpirun` (its children), by pid.
@@ -687,11 +701,7 @@ fn rows(f: &serde_json::Value, cells: bool, id: &str) -> (Vec<(u64, String)>, Ve
 #[test]
 fn snapshots_on_2_and_3_ranks_are_pieces_whose_union_is_the_single_process_snapshot() {
     let dir = scratch("snapshots");
-    let scene = dir.join("snaps.ron");
-    let t = std::fs::read_to_string(data("prism-crack-gc.ron"))
-        .unwrap()
-        .replace("history_every: 10", "history_every: 10, snapshots: 3");
-    std::fs::write(&scene, t).unwrap();
+    let scene = variant("prism-crack-gc.ron", &[SNAPSHOTS_3], dir.join("snaps.ron"));
     let arg = scene.to_str().unwrap();
     let one = dir.join("single");
     single(&["run", arg, "--out", one.to_str().unwrap()], 0);
@@ -970,12 +980,11 @@ fn a_restart_reads_the_pieces_of_its_share_once() {
 #[test]
 fn a_restart_at_the_last_step_reports_the_straight_runs_energies() {
     let dir = scratch("restart-at-the-end");
-    let scene = dir.join("every.ron");
-    let body = std::fs::read_to_string(data("prism-crack-cd.ron"))
-        .unwrap()
-        .replace("history_every:", "checkpoint_every: 250, history_every:");
-    assert!(body.contains("checkpoint_every: 250"), "{body}");
-    std::fs::write(&scene, body).unwrap();
+    let scene = variant(
+        "prism-crack-cd.ron",
+        &[CHECKPOINT_EVERY_250],
+        dir.join("every.ron"),
+    );
     let scene = scene.to_str().unwrap();
     let energies = |summary: &Path| {
         let v: serde_json::Value =
@@ -1310,11 +1319,11 @@ fn an_output_error_on_one_rank_only_ends_the_job_with_its_message() {
 #[test]
 fn a_bad_scene_gives_the_single_process_message_once() {
     let dir = scratch("bad-scene");
-    let text = std::fs::read_to_string(data("prism-crack-cd.ron"))
-        .unwrap()
-        .replace("history_every: 10", "history_every: 10, snapshot_evry: 2");
-    let p = dir.join("bad.ron");
-    std::fs::write(&p, text).unwrap();
+    let p = variant(
+        "prism-crack-cd.ron",
+        &[("history_every: 10", "history_every: 10, snapshot_evry: 2")],
+        dir.join("bad.ron"),
+    );
     let args = ["run", p.to_str().unwrap(), "--out"];
     let o = Command::new(LDPM)
         .args(args)
@@ -1366,11 +1375,7 @@ fn new_cuts(stderr: &str) -> u64 {
 #[test]
 fn chunks_moved_between_ranks_during_the_run_keep_the_single_process_outputs() {
     let dir = scratch("rebalance");
-    let snaps = dir.join("snaps.ron");
-    let t = std::fs::read_to_string(data("prism-crack-gc.ron"))
-        .unwrap()
-        .replace("history_every: 10", "history_every: 10, snapshots: 3");
-    std::fs::write(&snaps, t).unwrap();
+    let snaps = variant("prism-crack-gc.ron", &[SNAPSHOTS_3], dir.join("snaps.ron"));
     let rotated = |np: usize, args: &[&str], code: i32| {
         let o = mpirun(np, args)
             .env("LDPM_REBALANCE_ROTATE", "1")
@@ -1466,11 +1471,11 @@ fn max_imbalance(stderr: &str) -> f64 {
 #[test]
 fn a_measured_imbalance_between_two_laws_is_cut_away_with_the_single_process_history() {
     let dir = scratch("measured-cut");
-    let scene = dir.join("half-elastic.ron");
-    let t = std::fs::read_to_string(data("polymer-cd.ron")).unwrap();
-    let t = t.replace("max: (1, 1, 0.006)", "max: (1, 1, 0.04)");
-    assert!(t.contains("max: (1, 1, 0.04)"), "{t}");
-    std::fs::write(&scene, t).unwrap();
+    let scene = variant(
+        "polymer-cd.ron",
+        &[("max: (1, 1, 0.006)", "max: (1, 1, 0.04)")],
+        dir.join("half-elastic.ron"),
+    );
     let arg = scene.to_str().unwrap();
     let one = dir.join("single");
     single(&["run", arg, "--out", one.to_str().unwrap()], 0);

@@ -542,6 +542,17 @@ struct PieceToc {
     records: Vec<(Extent, std::ops::Range<usize>)>,
 }
 
+/// What a restart read of a checkpoint's pieces ([`PieceSet::reads`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct PieceReads {
+    /// The pieces the checkpoint lists (0: a checkpoint of one process).
+    pub listed: usize,
+    /// How many of them were read (their values, not only their tables of contents).
+    pub read: usize,
+    /// Their payload bytes.
+    pub bytes: u64,
+}
+
 /// The pieces a checkpoint lists, opened for a restart: every piece's table of contents is
 /// read (a few bytes per chunk) when the set is opened, and a piece's values only when a
 /// record of it holds what the domain or state being restored keeps ([`restore_domain`],
@@ -596,25 +607,24 @@ impl PieceSet {
         })
     }
 
-    /// How many pieces, and how many of them were read so far with their payload bytes.
-    pub fn reads(&self) -> (usize, usize, u64) {
+    /// How many pieces there are, and how many of them were read so far.
+    pub fn reads(&self) -> PieceReads {
         let read: Vec<u64> = self
             .loaded
             .iter()
             .filter_map(|l| l.get().map(|p| p.len() as u64))
             .collect();
-        (self.listed.len(), read.len(), read.iter().sum())
+        PieceReads {
+            listed: self.listed.len(),
+            read: read.len(),
+            bytes: read.iter().sum(),
+        }
     }
 
     /// The record restored next: its index, and each piece's extent of it.
-    fn next_record(&self, what: &str) -> Result<(usize, Vec<&Extent>), CheckpointError> {
+    fn next_record(&self) -> Result<(usize, Vec<&Extent>), CheckpointError> {
         let k = self.next.get();
         self.next.set(k + 1);
-        if self.listed.is_empty() {
-            return Err(CheckpointError::Mismatch(format!(
-                "the {what} is in the ranks' pieces, and the checkpoint lists none"
-            )));
-        }
         let mut extents = Vec::with_capacity(self.tocs.len());
         for (rank, t) in self.tocs.iter().enumerate() {
             match t.records.get(k) {
@@ -653,8 +663,7 @@ impl PieceSet {
                     return Err(self.piece_error(rank, other_checkpoint(found, *sum)));
                 }
                 // The table read first must be this payload's.
-                let toc = parse_toc(&p, p.len() as u64)
-                    .map_err(|e| self.piece_error(rank, e.to_string()))?;
+                let toc = parse_toc(&p).map_err(|e| self.piece_error(rank, e.to_string()))?;
                 if toc.records != self.tocs[rank].records {
                     return Err(self.piece_error(
                         rank,
@@ -790,10 +799,11 @@ fn read_toc(
     parse_toc_tail(&tail, len)
 }
 
-/// The table of contents of a piece's `payload` (of `len` bytes: the whole payload here).
-fn parse_toc(payload: &[u8], len: u64) -> Result<PieceToc, CheckpointError> {
+/// The table of contents of a piece's whole `payload`.
+fn parse_toc(payload: &[u8]) -> Result<PieceToc, CheckpointError> {
     let short = CheckpointError::Short("a piece's table of contents");
-    if (payload.len() as u64) < PIECE_HEAD_BYTES + 8 {
+    let len = payload.len() as u64;
+    if len < PIECE_HEAD_BYTES + 8 {
         return Err(short);
     }
     let n = u64::from_le_bytes(payload[payload.len() - 8..].try_into().expect("8 bytes"));
@@ -1043,6 +1053,23 @@ pub fn restore_domain(r: &mut Reader<'_>, d: &mut Domain) -> Result<(), Checkpoi
     Ok(())
 }
 
+/// The next record of the pieces (a `what`: "facet state", "kinematic state"): the set, the
+/// record's index and each piece's extent of it; refused when there are no pieces, or when a
+/// piece's table lacks the record (blamed on a damaged piece first: [`PieceSet::blame`]).
+fn next_record_of<'s>(
+    pieces: Option<&'s PieceSet>,
+    what: &str,
+) -> Result<(&'s PieceSet, usize, Vec<&'s Extent>), CheckpointError> {
+    let none = || {
+        CheckpointError::Mismatch(format!(
+            "the {what} is in the ranks' pieces, and the checkpoint lists none"
+        ))
+    };
+    let set = pieces.filter(|s| !s.listed.is_empty()).ok_or_else(none)?;
+    let (k, extents) = set.next_record().map_err(|e| set.blame(e))?;
+    Ok((set, k, extents))
+}
+
 /// Where [`from_pieces`] puts a chunk's values: `(chunk, its history, its tractions)`.
 type PutChunk<'a> = dyn FnMut(usize, &[f64], &[f64]) + 'a;
 /// Where [`from_pieces`] puts a piece's tet strains: `(its rank, its chunks, their tets' ε_V)`.
@@ -1062,14 +1089,8 @@ fn from_pieces(
     wanted: &dyn Fn(usize) -> bool,
     put_tets: &mut PutTets<'_>,
 ) -> Result<(), CheckpointError> {
-    let bad = |m: String| Err(CheckpointError::Mismatch(m));
-    let Some(set) = pieces else {
-        return bad(
-            "the facet state is in the ranks' pieces, and the checkpoint lists none".into(),
-        );
-    };
+    let (set, k, extents) = next_record_of(pieces, "facet state")?;
     let bad = |m: String| Err(set.blame(CheckpointError::Mismatch(m)));
-    let (k, extents) = set.next_record("facet state").map_err(|e| set.blame(e))?;
     let n = history_spans.len();
     let mut seen = vec![false; n];
     let mut chunks_of = Vec::with_capacity(extents.len());
@@ -1136,16 +1157,8 @@ fn state_from_pieces(
     s: &mut State,
     needed: std::ops::Range<usize>,
 ) -> Result<(), CheckpointError> {
-    let bad = |m: String| Err(CheckpointError::Mismatch(m));
-    let Some(set) = pieces else {
-        return bad(
-            "the kinematic state is in the ranks' pieces, and the checkpoint lists none".into(),
-        );
-    };
+    let (set, k, extents) = next_record_of(pieces, "kinematic state")?;
     let bad = |m: String| Err(set.blame(CheckpointError::Mismatch(m)));
-    let (k, extents) = set
-        .next_record("kinematic state")
-        .map_err(|e| set.blame(e))?;
     let n = s.u.len();
     let mut seen = vec![false; n];
     let mut spans = Vec::with_capacity(extents.len());
@@ -1300,7 +1313,7 @@ mod tests {
                 let want: Vec<f64> = c.iter().map(|&c| 100.0 + c as f64).collect();
                 assert_eq!(e, &want);
             }
-            Ok((h, s, set.reads().1)).inspect(|g| assert_eq!(g.2, eps.len()))
+            Ok((h, s, set.reads().read)).inspect(|g| assert_eq!(g.2, eps.len()))
         };
         // Rank 0 holds chunks 2 and 0 (any order), rank 1 chunk 1.
         let a = chunks(
@@ -1392,7 +1405,7 @@ mod tests {
         let run = |name: &str, p: &[Records], needed: std::ops::Range<usize>| {
             let set = piece_set(&format!("dofs-{name}"), p);
             let mut s = State::zeros(5, 1e-6);
-            state_from_pieces(Some(&set), &mut s, needed).map(|()| (s, set.reads().1))
+            state_from_pieces(Some(&set), &mut s, needed).map(|()| (s, set.reads().read))
         };
         let (a, b) = (piece(0, &[1.0, 2.0]), piece(2, &[3.0, 4.0, 5.0]));
         let (s, read) = run("ab", &[a.clone(), b.clone()], 0..5).unwrap();
@@ -1436,7 +1449,14 @@ mod tests {
         write_file(&dir.join("p"), &w).unwrap();
         let listed = |s: u64| vec![("p".to_string(), s)];
         let set = PieceSet::open(&dir, &listed(sum), 3).unwrap();
-        assert_eq!(set.reads(), (1, 0, 0));
+        assert_eq!(
+            set.reads(),
+            PieceReads {
+                listed: 1,
+                read: 0,
+                bytes: 0
+            }
+        );
         let why = |r: Result<PieceSet, CheckpointError>| match r {
             Err(CheckpointError::Piece { name, why }) => format!("{name}: {why}"),
             other => panic!("{other:?}"),
@@ -1450,17 +1470,24 @@ mod tests {
             "p: it is rank 0 of 1 at step 3, listed as rank 0 of 1 at step 4"
         );
         // Read its values: once, all of its payload.
-        let (_, mut found) = set.next_record("facet state").unwrap();
+        let (_, mut found) = set.next_record().unwrap();
         assert_eq!(found.pop(), Some(&Extent::Chunks(vec![0])));
         assert_eq!(set.values(0, 0).unwrap().f64s("x").unwrap(), [1.0; 1000]);
-        assert_eq!(set.reads(), (1, 1, w.buf.len() as u64));
+        assert_eq!(
+            set.reads(),
+            PieceReads {
+                listed: 1,
+                read: 1,
+                bytes: w.buf.len() as u64
+            }
+        );
         assert!(set.finish().is_ok());
         // Changed after it was opened: a damaged value.
         let set = PieceSet::open(&dir, &listed(sum), 3).unwrap();
         let mut bytes = std::fs::read(dir.join("p")).unwrap();
         bytes[HEADER_BYTES + 40] ^= 1;
         std::fs::write(dir.join("p"), &bytes).unwrap();
-        let _ = set.next_record("facet state").unwrap();
+        let _ = set.next_record().unwrap();
         match set.values(0, 0) {
             Err(CheckpointError::Piece { why, .. }) => {
                 assert!(why.starts_with("corrupted checkpoint: checksum "), "{why}")

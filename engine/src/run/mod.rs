@@ -492,12 +492,8 @@ pub fn load_checkpoint(prep: &mut Prepared, path: &Path) -> Result<u64, String> 
 pub struct Restored {
     /// The macro step the checkpoint was written after.
     pub step: u64,
-    /// The pieces the checkpoint lists (0: a checkpoint of one process).
-    pub pieces: usize,
-    /// How many of them were read (not only their tables of contents).
-    pub pieces_read: usize,
-    /// Their payload bytes.
-    pub piece_bytes_read: u64,
+    /// What was read of its pieces.
+    pub pieces: crate::checkpoint::PieceReads,
 }
 
 /// [`load_checkpoint`], saying what was read: a rank of a distributed run whose domains keep
@@ -517,9 +513,7 @@ pub fn restore_checkpoint(prep: &mut Prepared, path: &Path) -> Result<Restored, 
     )
     .map(|r| Restored {
         step: r.step,
-        pieces: r.pieces.0,
-        pieces_read: r.pieces.1,
-        piece_bytes_read: r.pieces.2,
+        pieces: r.pieces,
     })
     .map_err(|e| format!("checkpoint {}: {e}", path.display()))
 }

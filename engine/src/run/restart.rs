@@ -14,7 +14,9 @@
 
 use super::health::Health;
 use super::recorder::Recorder;
-use crate::checkpoint::{self, CheckpointError, Fnv, PieceSet, PieceWriter, Reader, Writer};
+use crate::checkpoint::{
+    self, CheckpointError, Fnv, PieceReads, PieceSet, PieceWriter, Reader, Writer,
+};
 use crate::integrator::Stepper;
 use crate::plan::SplitPlan;
 use crate::scenario::Scene;
@@ -35,9 +37,8 @@ pub(crate) struct Resume {
     pub rows: u64,
     /// Times of the snapshots written up to it [s].
     pub snapshot_times: Vec<f64>,
-    /// The pieces the checkpoint lists, how many of them this process read (their values,
-    /// not only their tables of contents) and their payload bytes: see [`resume`].
-    pub pieces: (usize, usize, u64),
+    /// What this process read of the checkpoint's pieces: see [`resume`].
+    pub pieces: PieceReads,
 }
 
 /// The hash of every section of `scene` that affects the state (see the module docs).
@@ -287,7 +288,10 @@ pub(crate) fn resume(
         listed.push((name, r.u64("the list of pieces")?));
     }
     r.finish("the checkpoint")?;
-    let mut pieces = (listed.len(), 0, 0);
+    let mut pieces = PieceReads {
+        listed: listed.len(),
+        ..PieceReads::default()
+    };
     if let Some(stepper) = stepper {
         let dir = path.parent().unwrap_or(Path::new("."));
         let set = PieceSet::open(dir, &listed, step)?;
